@@ -1,0 +1,98 @@
+"""The HIL UDP socket: the only module on the simulator side that opens a socket.
+
+Whole datagrams only: one `send` is one step's frames; one `recv` returns one datagram.
+"""
+
+from __future__ import annotations
+
+import socket
+from dataclasses import dataclass
+
+DEFAULT_HOST = "127.0.0.1"
+DEFAULT_PORT = 4560
+MAX_DATAGRAM = 65535
+
+Address = tuple[str, int]
+
+
+class HilAddressError(ValueError):
+    """A bad `udp:HOST:PORT` string (one-line message)."""
+
+
+def parse_hil_address(text: str) -> Address:
+    """Parse `udp:HOST:PORT` (or `HOST:PORT`) into (host, port)."""
+    spec = text[4:] if text.startswith("udp:") else text
+    host, sep, port_text = spec.rpartition(":")
+    if not sep or not host:
+        raise HilAddressError(f"--hil {text!r}: expected udp:HOST:PORT, e.g. udp:127.0.0.1:4560")
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise HilAddressError(f"--hil {text!r}: port {port_text!r} is not an integer") from None
+    if not 0 <= port <= 65535:
+        raise HilAddressError(f"--hil {text!r}: port {port} outside 0..65535")
+    return host, port
+
+
+@dataclass
+class Datagram:
+    data: bytes
+    source: Address
+
+
+class UdpTransport:
+    """A bound UDP socket that answers the peer it was last told about."""
+
+    def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT) -> None:
+        self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self._sock.bind((host, port))
+        except OSError as exc:
+            self._sock.close()
+            raise HilAddressError(f"cannot bind HIL socket udp:{host}:{port}: {exc.strerror or exc}") from None
+        self.peer: Address | None = None
+        self._timeout: float | None = -1.0
+
+    @property
+    def address(self) -> Address:
+        """The bound (host, port); the port is the real one when 0 was asked for."""
+        host, port = self._sock.getsockname()[:2]
+        return host, port
+
+    def set_peer(self, addr: Address) -> None:
+        """Remember `addr` (the source of the last valid datagram) as the reply address."""
+        self.peer = addr
+
+    def send(self, data: bytes) -> bool:
+        """Send one datagram to the peer; False when no peer is known or the send failed."""
+        if self.peer is None:
+            return False
+        try:
+            self._sock.sendto(data, self.peer)
+        except OSError:
+            return False
+        return True
+
+    def recv(self, timeout_s: float) -> Datagram | None:
+        """One datagram, or None after `timeout_s` wall seconds (0 = poll)."""
+        timeout = max(0.0, timeout_s)
+        if timeout != self._timeout:
+            self._sock.settimeout(timeout)
+            self._timeout = timeout
+        try:
+            data, source = self._sock.recvfrom(MAX_DATAGRAM)
+        except (socket.timeout, BlockingIOError, InterruptedError):
+            return None
+        except OSError:
+            # e.g. ICMP port-unreachable reported on some platforms: not a datagram
+            return None
+        return Datagram(bytes(data), (source[0], source[1]))
+
+    def close(self) -> None:
+        self._sock.close()
+
+    def __enter__(self) -> "UdpTransport":
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
