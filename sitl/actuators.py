@@ -1,0 +1,61 @@
+"""Actuators: HIL scaling, and the applied state following the commands between physics steps.
+
+Each actuator is a first-order lag (time constant τ, exact discretisation over the step) whose
+rate is limited (deg/s or RPM/s); positions are clipped to the vehicle's limits. The applied value
+is then held over the next physics step (zero-order hold), as a servo loop running between steps.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import numpy as np
+
+from sitl.params import VehicleParams
+from sitl.state import NU_INPUT
+
+
+def limits(params: VehicleParams) -> np.ndarray:
+    """Per-channel magnitude limits of u: [max_rpm, fin max deflections (rad)]."""
+    return np.concatenate(([params.propeller.max_rpm], params.fin_max_rad))
+
+
+def rate_limits(params: VehicleParams) -> np.ndarray:
+    return np.array([params.propeller.rate_limit_rpm_s] + [f.rate_limit_rad_s for f in params.fins])
+
+
+def time_constants(params: VehicleParams) -> np.ndarray:
+    return np.array([params.propeller.time_constant_s] + [f.time_constant_s for f in params.fins])
+
+
+def commanded_from_normalized(norm: Sequence[float], params: VehicleParams) -> np.ndarray:
+    """HIL ``controls[0:5]`` (−1..1: prop, upper rudder, lower rudder, port elev., stbd elev.)
+    → commanded u (RPM, rad). Values are clipped to −1..1; NaN or inf becomes 0."""
+    n = np.array([float(v) for v in norm[:NU_INPUT]], dtype=float)
+    n[~np.isfinite(n)] = 0.0
+    return np.clip(n, -1.0, 1.0) * limits(params)
+
+
+def normalized_from_commanded(u_cmd: np.ndarray, params: VehicleParams) -> np.ndarray:
+    """Inverse of :func:`commanded_from_normalized` (for scripted autopilots and tests)."""
+    return np.clip(np.asarray(u_cmd, dtype=float) / limits(params), -1.0, 1.0)
+
+
+def actuator_step(applied: np.ndarray, commanded: np.ndarray, h: float, params: VehicleParams) -> np.ndarray:
+    """Applied actuator state after h seconds of following ``commanded``.
+
+    First-order lag ``ẏ = (c − y)/τ`` (exact over h; τ = 0 is an ideal servo), then the change is
+    limited to rate·h, and the result clipped to the limits."""
+    lim = limits(params)
+    c = np.clip(commanded, -lim, lim)
+    tau = time_constants(params)
+    out = np.empty(NU_INPUT)
+    rates = rate_limits(params)
+    for i in range(NU_INPUT):
+        a = 1.0 if tau[i] == 0.0 else 1.0 - math.exp(-h / tau[i])
+        delta = a * (c[i] - applied[i])
+        dmax = rates[i] * h
+        delta = max(-dmax, min(dmax, delta))
+        out[i] = min(max(applied[i] + delta, -lim[i]), lim[i])
+    return out

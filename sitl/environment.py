@@ -1,0 +1,154 @@
+"""The water the vehicle moves in: density, gravity, current, free surface, seafloor, geodesy.
+
+Frozen data; the force model reads it, never changes it. ``to_dict``/``from_dict`` round-trip it
+through the log metadata so ``auv-sitl resim`` can rebuild a run.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field, fields
+from typing import Any
+
+import numpy as np
+
+EARTH_RADIUS_M = 6_378_137.0  # WGS84 equatorial radius, for the flat-earth conversion
+
+
+class EnvironmentError_(ValueError):
+    """A bad environment value (one-line message naming the field)."""
+
+
+@dataclass(frozen=True)
+class CurrentProfile:
+    """Water current in earth NED as a function of depth, m/s (irrotational, steady).
+
+    ``depths_m`` ascending; ``ned_m_s`` one (N, E, D) triple per depth; piecewise linear between
+    them and constant beyond the ends. One entry means a uniform current.
+    """
+
+    depths_m: tuple[float, ...] = (0.0,)
+    ned_m_s: tuple[tuple[float, float, float], ...] = ((0.0, 0.0, 0.0),)
+
+    def __post_init__(self) -> None:
+        if len(self.depths_m) == 0 or len(self.depths_m) != len(self.ned_m_s):
+            raise EnvironmentError_("current: depths and velocities must have the same, non-zero length")
+        if any(b <= a for a, b in zip(self.depths_m, self.depths_m[1:])):
+            raise EnvironmentError_("current: depths must be strictly increasing")
+        for row in self.ned_m_s:
+            if len(row) != 3 or not all(math.isfinite(v) for v in row):
+                raise EnvironmentError_("current: each velocity must be three finite numbers (N, E, D) m/s")
+        object.__setattr__(self, "_d", np.asarray(self.depths_m, dtype=float))
+        object.__setattr__(self, "_v", np.asarray(self.ned_m_s, dtype=float))
+        object.__setattr__(self, "is_zero", bool(np.all(self._v == 0.0)))
+
+    @classmethod
+    def uniform(cls, ned_m_s: Sequence[float]) -> "CurrentProfile":
+        return cls((0.0,), (tuple(float(v) for v in ned_m_s),))  # type: ignore[arg-type]
+
+    def ned_at(self, depth_m: float) -> np.ndarray:
+        """Current velocity (N, E, D) m/s at a depth."""
+        d, v = self._d, self._v  # type: ignore[attr-defined]
+        if len(d) == 1 or depth_m <= d[0]:
+            return v[0].copy()
+        if depth_m >= d[-1]:
+            return v[-1].copy()
+        i = int(np.searchsorted(d, depth_m)) - 1
+        f = (depth_m - d[i]) / (d[i + 1] - d[i])
+        return v[i] + f * (v[i + 1] - v[i])
+
+    def gradient_at(self, depth_m: float) -> np.ndarray:
+        """d(current)/d(depth), (1/s) per NED component; zero outside the profile."""
+        d, v = self._d, self._v  # type: ignore[attr-defined]
+        if len(d) == 1 or depth_m <= d[0] or depth_m >= d[-1]:
+            return np.zeros(3)
+        i = int(np.searchsorted(d, depth_m)) - 1
+        return (v[i + 1] - v[i]) / (d[i + 1] - d[i])
+
+
+@dataclass(frozen=True)
+class Environment:
+    """Water properties and the world frame's geodetic anchor.
+
+    The NED origin is at the free surface above the start position; depth = NED down.
+    ``mag_field_ned_gauss`` defaults to the WMM field near Seattle (47.6 N, 122.3 W):
+    F ≈ 0.535 G, declination ≈ +15.5°, inclination ≈ 68.7°.
+    """
+
+    rho_kg_m3: float = 1026.0                 # sea water (physics.md §7)
+    g_m_s2: float = 9.81
+    surface_pressure_pa: float = 101325.0
+    water_temperature_c: float = 10.0
+    seafloor_depth_m: float = math.inf        # no seafloor unless given
+    current: CurrentProfile = field(default_factory=CurrentProfile)
+    origin_lat_deg: float = 47.6
+    origin_lon_deg: float = -122.3
+    origin_alt_m: float = 0.0                 # altitude of the free surface (MSL)
+    mag_field_ned_gauss: tuple[float, float, float] = (0.1873, 0.0520, 0.4985)
+
+    def __post_init__(self) -> None:
+        positive = ("rho_kg_m3", "g_m_s2", "surface_pressure_pa", "seafloor_depth_m")
+        for name in positive:
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and v > 0 and not math.isnan(v)):
+                raise EnvironmentError_(f"environment: '{name}' must be a positive number, got {v!r}")
+        for name in ("water_temperature_c", "origin_lat_deg", "origin_lon_deg", "origin_alt_m"):
+            v = getattr(self, name)
+            if not (isinstance(v, (int, float)) and math.isfinite(v)):
+                raise EnvironmentError_(f"environment: '{name}' must be a finite number, got {v!r}")
+        if not -90.0 < self.origin_lat_deg < 90.0:
+            raise EnvironmentError_("environment: 'origin_lat_deg' must be within (-90, 90)")
+        if len(self.mag_field_ned_gauss) != 3 or not all(math.isfinite(v) for v in self.mag_field_ned_gauss):
+            raise EnvironmentError_("environment: 'mag_field_ned_gauss' must be three finite numbers")
+
+    # -- geodesy (flat earth about the origin; adequate over tens of km) -----------------------
+    def ned_to_geodetic(self, pos_ned_m: Sequence[float]) -> tuple[float, float, float]:
+        """(lat_deg, lon_deg, alt_m MSL) of an NED position; alt = origin_alt − down."""
+        n, e, d = pos_ned_m[0], pos_ned_m[1], pos_ned_m[2]
+        lat = self.origin_lat_deg + math.degrees(n / EARTH_RADIUS_M)
+        lon = self.origin_lon_deg + math.degrees(e / (EARTH_RADIUS_M * math.cos(math.radians(self.origin_lat_deg))))
+        return lat, lon, self.origin_alt_m - d
+
+    def geodetic_to_ned(self, lat_deg: float, lon_deg: float, alt_m: float) -> np.ndarray:
+        n = math.radians(lat_deg - self.origin_lat_deg) * EARTH_RADIUS_M
+        e = math.radians(lon_deg - self.origin_lon_deg) * EARTH_RADIUS_M * math.cos(math.radians(self.origin_lat_deg))
+        return np.array([n, e, self.origin_alt_m - alt_m])
+
+    def pressure_pa(self, depth_m: float) -> float:
+        """Absolute hydrostatic pressure at a depth (surface pressure + ρ g depth), Pa."""
+        return self.surface_pressure_pa + self.rho_kg_m3 * self.g_m_s2 * max(depth_m, 0.0)
+
+    # -- serialisation --------------------------------------------------------------------------
+    def to_dict(self) -> dict[str, Any]:
+        out: dict[str, Any] = {}
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if f.name == "current":
+                out["current"] = {"depths_m": list(v.depths_m), "ned_m_s": [list(r) for r in v.ned_m_s]}
+            elif isinstance(v, tuple):
+                out[f.name] = list(v)
+            elif isinstance(v, float) and math.isinf(v):
+                out[f.name] = "inf"
+            else:
+                out[f.name] = v
+        return out
+
+    @classmethod
+    def from_dict(cls, d: Mapping[str, Any]) -> "Environment":
+        known = {f.name for f in fields(cls)}
+        unknown = set(d) - known
+        if unknown:
+            raise EnvironmentError_(f"environment: unknown key '{sorted(unknown)[0]}'")
+        kw: dict[str, Any] = {}
+        for k, v in d.items():
+            if k == "current":
+                kw[k] = CurrentProfile(tuple(float(x) for x in v["depths_m"]),
+                                       tuple(tuple(float(c) for c in r) for r in v["ned_m_s"]))
+            elif k == "mag_field_ned_gauss":
+                kw[k] = tuple(float(c) for c in v)
+            elif v == "inf":
+                kw[k] = math.inf
+            else:
+                kw[k] = float(v)
+        return cls(**kw)

@@ -1,0 +1,472 @@
+"""The SITL loop: sensors → HIL datagram → lockstep/real-time reply → actuators → log → RK4 step.
+
+One explicit loop (`SitlRunner.run`) that reads like the block diagram in docs/architecture.md.
+Time is `t_k = k·h`; the wall clock is read only through `sitl.clock`. Lockstep rules: docs/hil.md.
+"""
+
+from __future__ import annotations
+
+import enum
+import json
+import math
+import sys
+from dataclasses import dataclass, field
+from typing import Any, Callable, Mapping, Protocol, Sequence
+
+import numpy as np
+
+from sitl import actuators, clock, dynamics
+from sitl import state as st
+from sitl.hil import codec
+from sitl.hil.ap_status import decode_ap_status, mission_complete
+from sitl.hil.transport import UdpTransport
+from sitl.sensors import SensorParams, SensorRngs, initial_sensor_state, is_due, sample_sensors
+
+
+class ExitStatus(enum.Enum):
+    """Why a run stopped; `exit_code` is the process exit code (docs/sitl.md)."""
+
+    COMPLETED = "completed"
+    DURATION_REACHED = "duration_reached"
+    AUTOPILOT_LOST = "autopilot_lost"
+    NON_FINITE_STATE = "non_finite_state"
+    SEAFLOOR_CONTACT = "seafloor_contact"
+    INTERRUPTED = "interrupted"
+
+    @property
+    def exit_code(self) -> int:
+        return EXIT_CODES[self]
+
+    @property
+    def ok(self) -> bool:
+        return self.exit_code == 0
+
+
+EXIT_CODES = {
+    ExitStatus.COMPLETED: 0,
+    ExitStatus.DURATION_REACHED: 0,
+    ExitStatus.AUTOPILOT_LOST: 3,
+    ExitStatus.NON_FINITE_STATE: 4,
+    ExitStatus.SEAFLOOR_CONTACT: 5,
+    ExitStatus.INTERRUPTED: 130,
+}
+EXIT_USAGE = 2  # bad files / flags / parameters (one-line error, nothing simulated)
+
+
+class Mode(enum.Enum):
+    LOCKSTEP = "lockstep"      # wait for the reply echoing t_k; no pacing (as fast as possible)
+    REALTIME = "realtime"      # paced to wall time × speed; never waits; latest reply wins
+
+
+@dataclass(frozen=True)
+class RunConfig:
+    """Loop settings. Times in seconds (sim time for dt/duration, wall time for timeouts)."""
+
+    dt_s: float = 0.1
+    duration_s: float = 600.0
+    mode: Mode = Mode.LOCKSTEP
+    speed: float = 1.0
+    seed: int = 0
+    connect_timeout_s: float = 30.0
+    reply_timeout_s: float = 0.5
+    max_retries: int = 10
+    link_timeout_s: float = 5.0
+    heartbeat_period_s: float = 1.0
+    stop_on_seafloor: bool = True
+    poll_interval_s: float = 0.1
+
+    def __post_init__(self) -> None:
+        def check(name: str, ok: bool, what: str) -> None:
+            if not ok:
+                raise ValueError(f"{name} = {getattr(self, name)!r}: {what}")
+
+        check("dt_s", math.isfinite(self.dt_s) and 1e-4 <= self.dt_s <= 10.0, "must be within 0.0001..10 s")
+        check("duration_s", math.isfinite(self.duration_s) and self.duration_s >= 0.0, "must be finite and >= 0")
+        check("speed", math.isfinite(self.speed) and self.speed > 0.0, "must be a positive factor")
+        for name in ("connect_timeout_s", "reply_timeout_s", "link_timeout_s", "heartbeat_period_s",
+                     "poll_interval_s"):
+            check(name, math.isfinite(getattr(self, name)) and getattr(self, name) > 0.0, "must be > 0 s")
+        check("max_retries", isinstance(self.max_retries, int) and self.max_retries >= 0, "must be an integer >= 0")
+
+    @property
+    def n_steps(self) -> int:
+        return int(round(self.duration_s / self.dt_s))
+
+    def to_dict(self) -> dict[str, Any]:
+        return {"dt_s": self.dt_s, "duration_s": self.duration_s, "mode": self.mode.value, "speed": self.speed,
+                "seed": self.seed, "connect_timeout_s": self.connect_timeout_s,
+                "reply_timeout_s": self.reply_timeout_s, "max_retries": self.max_retries,
+                "link_timeout_s": self.link_timeout_s, "heartbeat_period_s": self.heartbeat_period_s,
+                "stop_on_seafloor": self.stop_on_seafloor}
+
+
+@dataclass
+class LinkStats:
+    """HIL link counters for the run summary."""
+
+    tx: int = 0
+    rx: int = 0
+    resends: int = 0
+    stale: int = 0          # replies echoing an earlier step (duplicates, late answers)
+    future: int = 0         # replies echoing a step not yet sent
+    malformed: int = 0      # undecodable or foreign datagrams
+    heartbeats: int = 0
+    nan_controls: int = 0
+    clipped_controls: int = 0
+
+    def to_dict(self) -> dict[str, int]:
+        return dict(self.__dict__)
+
+
+@dataclass(frozen=True)
+class RunResult:
+    status: ExitStatus
+    reason: str
+    steps: int                       # physics steps taken
+    t_end_s: float                   # sim time of the final state
+    final_state: np.ndarray
+    stats: LinkStats
+    log_path: str | None = None
+
+    @property
+    def exit_code(self) -> int:
+        return self.status.exit_code
+
+
+class RunLogLike(Protocol):
+    def log_state(self, step: int, t_s: float, x: np.ndarray, accel_body: np.ndarray, euler_rad: Any,
+                  depth_m: float, lat_deg: float, lon_deg: float, vel_ned: np.ndarray) -> None: ...
+    def log_forces(self, step: int, t_s: float, forces: Any) -> None: ...
+    def log_actuators(self, step: int, t_s: float, controls: Sequence[float] | None, mode: int, flags: int,
+                      commanded: np.ndarray, applied: np.ndarray) -> None: ...
+    def log_sensors(self, step: int, t_s: float, sensors: Mapping[str, Any]) -> None: ...
+    def log_mavlink(self, t_s: float, direction: str, link: str, datagram: bytes) -> None: ...
+    def log_autopilot_status(self, step: int, t_s: float, fields: Mapping[str, float]) -> None: ...
+    def log_event(self, t_s: float, level: str, text: str) -> None: ...
+    def close(self, result: Mapping[str, str]) -> None: ...
+
+
+class NullLog:
+    """A RunLog that records nothing (benchmarks, dry runs)."""
+
+    def __getattr__(self, name: str) -> Callable[..., None]:
+        return lambda *a, **k: None
+
+
+def run_metadata(params: Any, env: Any, sensor_params: SensorParams, config: RunConfig, x0: np.ndarray,
+                 hil_address: str) -> dict[str, str]:
+    """The `sitl.run` metadata record: everything `resim` needs to rebuild the run (values are JSON)."""
+    return {
+        "vehicle": str(params.name),
+        "vehicle_source": str(params.source),
+        "dt_s": json.dumps(config.dt_s),
+        "duration_s": json.dumps(config.duration_s),
+        "seed": str(config.seed),
+        "mode": config.mode.value,
+        "speed": json.dumps(config.speed),
+        "noise": "on" if sensor_params.noise else "off",
+        "hil": hil_address,
+        "environment": json.dumps(env.to_dict(), sort_keys=True),
+        "initial_state": json.dumps([float(v) for v in x0]),
+        "initial_actuators": json.dumps([0.0] * st.NU_INPUT),
+        "sensor_params": json.dumps(sensor_params.to_dict(), sort_keys=True),
+        "config": json.dumps(config.to_dict(), sort_keys=True),
+    }
+
+
+class _Stop(Exception):
+    def __init__(self, status: ExitStatus, reason: str) -> None:
+        super().__init__(reason)
+        self.status = status
+        self.reason = reason
+
+
+class SitlRunner:
+    """Runs one simulation against an autopilot on `transport`.
+
+    `stop()` is polled at least every `config.poll_interval_s` of wall time (signal handlers set it).
+    `warn` receives rate-limited one-line warnings (default: stderr).
+    """
+
+    def __init__(self, params: Any, env: Any, sensor_params: SensorParams, config: RunConfig,
+                 transport: UdpTransport, log: RunLogLike | None = None, *, x0: np.ndarray | None = None,
+                 stop: Callable[[], bool] = lambda: False, warn: Callable[[str], None] | None = None,
+                 now_fn: clock.NowFn = clock.monotonic, sleep_fn: clock.SleepFn = clock.sleep) -> None:
+        self.params = params
+        self.env = env
+        self.sp = sensor_params
+        self.cfg = config
+        self.transport = transport
+        self.log: RunLogLike = log if log is not None else NullLog()
+        self.x0 = np.array(st.make_state() if x0 is None else x0, dtype=float)
+        self.stop = stop
+        self.warn_fn = warn if warn is not None else (lambda text: print(f"auv-sitl: {text}", file=sys.stderr))
+        self.now_fn = now_fn
+        self.sleep_fn = sleep_fn
+        self.stats = LinkStats()
+        self.tx_mav = codec.make_mav()
+        self.rx_mav = codec.make_mav()
+        self._warn_counts: dict[str, int] = {}
+        self._t_s = 0.0
+        self._last_valid_rx = now_fn()
+        self._replied_once = False
+
+    # -- helpers -------------------------------------------------------------------------------
+    def _warn(self, kind: str, text: str, level: str = "warning") -> None:
+        """Rate-limited by count per kind (first 5, then every 100th): deterministic logs."""
+        n = self._warn_counts.get(kind, 0) + 1
+        self._warn_counts[kind] = n
+        if n <= 5 or n % 100 == 0:
+            suffix = f" (×{n})" if n > 5 else ""
+            self.log.log_event(self._t_s, level, text + suffix)
+            self.warn_fn(text + suffix)
+
+    def _check_stop(self) -> None:
+        if self.stop():
+            raise _Stop(ExitStatus.INTERRUPTED, f"interrupted at t={self._t_s:.3f} s")
+
+    def _send(self, datagram: bytes) -> None:
+        if self.transport.send(datagram):
+            self.stats.tx += 1
+            self.log.log_mavlink(self._t_s, "tx", "hil", datagram)
+
+    def _receive(self, timeout_s: float) -> codec.Reply | None:
+        """One datagram → a decoded reply (peer learned), or None (nothing / malformed)."""
+        dg = self.transport.recv(min(timeout_s, self.cfg.poll_interval_s))
+        if dg is None:
+            return None
+        self.stats.rx += 1
+        self.log.log_mavlink(self._t_s, "rx", "hil", dg.data)
+        reply, reason = codec.decode_reply(dg.data, self.rx_mav)
+        if reply is None:
+            self.stats.malformed += 1
+            self._warn("malformed", f"ignored datagram from {dg.source[0]}:{dg.source[1]}: {reason}")
+            return None
+        self.transport.set_peer(dg.source)
+        self._last_valid_rx = self.now_fn()
+        if reply.heartbeat:
+            self.stats.heartbeats += 1
+        return reply
+
+    def _classify(self, reply: codec.Reply, t_us: int) -> bool:
+        """True when `reply` answers step `t_us`; counts and warns about the others."""
+        if reply.time_usec is None:
+            return False
+        if reply.time_usec == t_us:
+            return True
+        if reply.time_usec < t_us:
+            self.stats.stale += 1
+            self._warn("stale", f"ignored stale reply time_usec={reply.time_usec} while waiting for {t_us}")
+        else:
+            self.stats.future += 1
+            self._warn("future", f"ignored reply from the future time_usec={reply.time_usec} "
+                                 f"while waiting for {t_us}")
+        return False
+
+    # -- connection and the two clocks ---------------------------------------------------------
+    def _await_peer(self) -> None:
+        """Before step 0: wait for the autopilot's first datagram (it heart-beats first)."""
+        if self.transport.peer is not None:
+            return
+        host, port = self.transport.address
+        deadline = clock.Deadline(self.cfg.connect_timeout_s, self.now_fn)
+        while self.transport.peer is None:
+            self._check_stop()
+            if deadline.expired():
+                raise _Stop(ExitStatus.AUTOPILOT_LOST,
+                            f"no datagram from an autopilot on udp:{host}:{port} within "
+                            f"{self.cfg.connect_timeout_s:g} s (connect timeout)")
+            self._receive(deadline.remaining_s())
+
+    def _exchange_lockstep(self, k: int, t_us: int, datagram: bytes) -> codec.Reply:
+        """Send step k and wait for the reply echoing t_k; resend byte for byte on timeout."""
+        first = not self._replied_once
+        budget_s = self.cfg.connect_timeout_s if first else self.cfg.reply_timeout_s * (self.cfg.max_retries + 1)
+        budget = clock.Deadline(budget_s, self.now_fn)
+        resend = clock.Deadline(self.cfg.reply_timeout_s, self.now_fn)
+        self._send(datagram)
+        tries = 1
+        while True:
+            self._check_stop()
+            if budget.expired():
+                what = "first reply (connect timeout)" if first else f"reply after {tries} tries"
+                raise _Stop(ExitStatus.AUTOPILOT_LOST,
+                            f"no HIL_ACTUATOR_CONTROLS for step {k} (time_usec={t_us}): {what}, "
+                            f"{budget_s:g} s of wall time")
+            if resend.expired():
+                self._send(datagram)
+                tries += 1
+                self.stats.resends += 1
+                self._warn("resend", f"resent step {k} (time_usec={t_us}), try {tries}")
+                resend.restart()
+            reply = self._receive(min(resend.remaining_s(), budget.remaining_s()))
+            if reply is not None and self._classify(reply, t_us):
+                self._replied_once = True
+                return reply
+
+    def _exchange_realtime(self, k: int, t_us: int, datagram: bytes, pacer: clock.Pacer,
+                           latest: codec.Reply | None) -> codec.Reply | None:
+        """Send step k, take replies until step k+1 is due on the wall clock; latest answer wins."""
+        self._send(datagram)
+        t_next = (k + 1) * self.cfg.dt_s
+        while True:
+            self._check_stop()
+            remaining = pacer.remaining_s(t_next)
+            if remaining <= 0.0:
+                break
+            reply = self._receive(remaining)
+            if reply is None or reply.time_usec is None:
+                continue
+            if reply.time_usec > t_us:
+                self.stats.future += 1
+                continue
+            if latest is None or latest.time_usec is None or reply.time_usec >= latest.time_usec:
+                if latest is not None and reply.time_usec == latest.time_usec:
+                    self.stats.stale += 1
+                latest = reply
+        if self.now_fn() - self._last_valid_rx > self.cfg.link_timeout_s:
+            raise _Stop(ExitStatus.AUTOPILOT_LOST,
+                        f"no valid datagram from the autopilot for {self.cfg.link_timeout_s:g} s of wall time "
+                        f"(real-time mode, step {k})")
+        return latest
+
+    # -- controls ------------------------------------------------------------------------------
+    def _normalized(self, reply: codec.Reply | None) -> tuple[np.ndarray, Sequence[float] | None, int, int]:
+        """HIL controls[0:5] when armed (zeros when disarmed or no reply yet), with warnings."""
+        if reply is None or reply.time_usec is None:
+            return np.zeros(st.NU_INPUT), None, 0, 0
+        norm = np.array(reply.controls[: st.NU_INPUT], dtype=float)
+        if not reply.armed:
+            norm[:] = 0.0
+        if np.isnan(norm).any():
+            self.stats.nan_controls += 1
+            self._warn("nan", f"NaN in HIL controls at time_usec={reply.time_usec}: treated as 0")
+        elif (np.abs(norm) > 1.0).any():
+            self.stats.clipped_controls += 1
+            self._warn("clip", f"HIL controls outside -1..1 at time_usec={reply.time_usec}: clipped")
+        return norm, reply.controls, reply.mode, reply.flags
+
+    # -- the loop ------------------------------------------------------------------------------
+    def run(self) -> RunResult:
+        """Run until completion, duration, loss, non-finite state, seafloor contact or interrupt."""
+        cfg, params, env, log = self.cfg, self.params, self.env, self.log
+        h = cfg.dt_s
+        dt_us = round(h * 1e6)
+        rngs = SensorRngs.spawn(np.random.default_rng(cfg.seed))
+        sensor_state = initial_sensor_state(self.sp, rngs)
+        x = self.x0.copy()
+        applied = np.zeros(st.NU_INPUT)
+        latest: codec.Reply | None = None
+        pacer = clock.Pacer(cfg.speed, self.now_fn, self.sleep_fn) if cfg.mode is Mode.REALTIME else None
+        k = 0
+        final_logged = False
+        crashed = ""
+        status, reason = ExitStatus.DURATION_REACHED, f"duration {cfg.duration_s:g} s reached"
+        try:
+            self._await_peer()
+            if pacer is not None:
+                pacer.start(0.0)
+                self._last_valid_rx = self.now_fn()
+            while k < cfg.n_steps:
+                t = k * h
+                self._t_s = t
+                t_us = round(t * 1e6)
+                self._check_stop()
+
+                # 1. sensors from the truth state (accelerations with the actuators held so far)
+                ev_now = dynamics.evaluate(t, x, applied, params, env)
+                f_body = dynamics.specific_force_body(x, ev_now.x_dot, env)
+                frame, sensor_state = sample_sensors(k, t, h, x, f_body, env, self.sp, sensor_state, rngs)
+                lat, lon, alt = env.ned_to_geodetic(x[st.POS])
+                vel_ned = st.vel_ned(x)
+                v_water = x[st.VEL] - st.R_nb(x).T @ env.current.ned_at(st.depth_m(x))
+                truth = codec.Truth(x[st.QUAT], x[st.OMEGA], lat, lon, -st.depth_m(x), vel_ned,
+                                    float(np.linalg.norm(v_water)), f_body)
+                heartbeat = is_due(t_us, dt_us, 1.0 / cfg.heartbeat_period_s)
+                datagram = codec.encode_step(frame, truth, self.tx_mav, heartbeat=heartbeat)
+
+                # 2. the autopilot's answer: lockstep waits for the echo of t_k, real time never waits
+                if pacer is None:
+                    reply: codec.Reply | None = self._exchange_lockstep(k, t_us, datagram)
+                else:
+                    latest = self._exchange_realtime(k, t_us, datagram, pacer, latest)
+                    reply = latest
+
+                # 3. controls → commanded → applied actuators (rate limits, lags)
+                norm, controls, mode, flags = self._normalized(reply)
+                commanded = actuators.commanded_from_normalized(norm, params)
+                applied = actuators.actuator_step(applied, commanded, h, params)
+                ev = dynamics.evaluate(t, x, applied, params, env)
+                if not (np.all(np.isfinite(ev.x_dot)) and np.all(np.isfinite(ev.forces.total))):
+                    raise _Stop(ExitStatus.NON_FINITE_STATE, f"non-finite forces/derivatives at step {k} "
+                                                            f"(t={t:.3f} s)")
+
+                # 4. log step k
+                log.log_state(k, t, x, ev.accel_body, st.euler_rad(x), st.depth_m(x), lat, lon, vel_ned)
+                log.log_forces(k, t, ev.forces)
+                log.log_actuators(k, t, controls, mode, flags, commanded, applied)
+                log.log_sensors(k, t, frame.to_log())
+                ap_done = False
+                if reply is not None and reply.ap_status is not None and reply.time_usec == t_us:
+                    log.log_autopilot_status(k, t, decode_ap_status(reply.ap_status))
+                    ap_done = mission_complete(reply.ap_status)
+
+                # 5. one RK4 step, then the checks on the new state
+                x_next = dynamics.step(t, x, applied, h, params, env)
+                if not np.all(np.isfinite(x_next)):
+                    final_logged = True  # the last finite state is already logged
+                    raise _Stop(ExitStatus.NON_FINITE_STATE,
+                                f"non-finite state after step {k} (t={t:.3f} s -> {t + h:.3f} s)")
+                x = x_next
+                k += 1
+                self._t_s = k * h
+                if ap_done:
+                    status, reason = ExitStatus.COMPLETED, f"autopilot reported mission complete at t={t:.3f} s"
+                    break
+                if cfg.stop_on_seafloor and self._on_seafloor(x):
+                    status, reason = (ExitStatus.SEAFLOOR_CONTACT,
+                                      f"hull touched the seafloor at {env.seafloor_depth_m:g} m "
+                                      f"(depth {st.depth_m(x):.3f} m, t={k * h:.3f} s)")
+                    break
+        except _Stop as stop:
+            status, reason = stop.status, stop.reason
+        except KeyboardInterrupt:
+            status, reason = ExitStatus.INTERRUPTED, f"interrupted at t={self._t_s:.3f} s"
+        except BaseException as exc:
+            crashed = f"internal error at step {k}: {type(exc).__name__}: {exc}"
+            raise
+        finally:
+            try:
+                if not final_logged and np.all(np.isfinite(x)):
+                    self._log_final_state(k, x, applied)
+            finally:
+                if crashed:
+                    reason = crashed
+                self.log.log_event(self._t_s, "info" if status.ok and not crashed else "error",
+                                   f"{status.value}: {reason}")
+                result = RunResult(status, reason, k, k * h, x, self.stats)
+                meta = self.result_metadata(result)
+                if crashed:
+                    meta["status"] = "error"
+                self.log.close(meta)
+        return result
+
+    def _on_seafloor(self, x: np.ndarray) -> bool:
+        return st.depth_m(x) + float(self.params.hull_radius_m) > self.env.seafloor_depth_m
+
+    def _log_final_state(self, k: int, x: np.ndarray, applied: np.ndarray) -> None:
+        """The state the run ended in (no sensors or actuators belong to it)."""
+        t = k * self.cfg.dt_s
+        try:
+            ev = dynamics.evaluate(t, x, applied, self.params, self.env)
+            accel = ev.accel_body if np.all(np.isfinite(ev.accel_body)) else np.zeros(6)
+        except Exception:  # the final record must not hide the real reason the run stopped
+            accel = np.zeros(6)
+        lat, lon, _ = self.env.ned_to_geodetic(x[st.POS])
+        self.log.log_state(k, t, x, accel, st.euler_rad(x), st.depth_m(x), lat, lon, st.vel_ned(x))
+
+    def result_metadata(self, result: RunResult) -> dict[str, str]:
+        out = {"status": result.status.value, "reason": result.reason, "exit_code": str(result.exit_code),
+               "steps": str(result.steps), "t_end_s": json.dumps(result.t_end_s)}
+        out.update({f"link_{k}": str(v) for k, v in result.stats.to_dict().items()})
+        return out
