@@ -1,0 +1,144 @@
+"""``auv-autopilot`` / ``python -m autopilot``: the autopilot process.
+
+    python -m autopilot --hil udp:127.0.0.1:4560 --mission FILE --auto-arm \\
+        --max-rpm R --fin-max-deg D [--truth] [--param NAME=VALUE ...]
+
+Bad flags, files and parameters give one line on stderr and exit code 2.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from typing import Sequence
+
+from autopilot.events import EventMission, MissionFileError, load_event_file, with_duration
+from autopilot.hil_link import DEFAULT_HIL, HilAddressError, HilSocket, parse_address
+from autopilot.params import DEFAULT_SPECS, ParamError, ParameterStore, parse_assignment
+
+EXIT_USAGE = 2
+PROG = "autopilot"
+
+
+class _UsageError(Exception):
+    pass
+
+
+class _Parser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # one line, no usage dump
+        raise _UsageError(message)
+
+
+def _positive(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value) or value <= 0.0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number > 0")
+    return value
+
+
+def _non_negative(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not math.isfinite(value) or value < 0.0:
+        raise argparse.ArgumentTypeError(f"{text!r} must be a finite number >= 0")
+    return value
+
+
+def _origin(text: str) -> tuple[float, float]:
+    parts = text.split(",")
+    try:
+        lat, lon = (float(p) for p in parts)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r}: expected LAT,LON in degrees") from None
+    if not (-90.0 < lat < 90.0 and -180.0 <= lon <= 180.0):
+        raise argparse.ArgumentTypeError(f"{text!r}: latitude or longitude out of range")
+    return lat, lon
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = _Parser(prog=PROG, description="auv-sitl PID autopilot (MAVLink HIL client)")
+    p.add_argument("--hil", default=DEFAULT_HIL, help=f"simulator address (default {DEFAULT_HIL})")
+    p.add_argument("--mission", metavar="FILE", help="closed- or open-loop event file (CSV)")
+    p.add_argument("--auto-arm", action="store_true",
+                   help="arm and start the mission on the first sensor frame")
+    p.add_argument("--max-rpm", type=_positive, metavar="R", help="vehicle max rpm (MAX_RPM)")
+    p.add_argument("--fin-max-deg", type=_positive, metavar="D",
+                   help="vehicle max fin deflection, deg (FIN_MAX_DEG)")
+    p.add_argument("--truth", action="store_true", help="estimate = simulator truth (EST_TRUTH=1)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="set a parameter (repeatable); see --list-params")
+    p.add_argument("--duration", type=_positive, metavar="S",
+                   help="mission length from t=0, s (overrides the file's duration_s)")
+    p.add_argument("--origin", type=_origin, metavar="LAT,LON",
+                   help="geodetic origin of NED (default: first GPS fix)")
+    p.add_argument("--startup-timeout", type=_non_negative, default=60.0, metavar="S",
+                   help="exit 4 if no simulator frame within S wall seconds (0 = wait forever)")
+    p.add_argument("--list-params", action="store_true", help="print the parameter table and exit")
+    return p
+
+
+def configure(argv: Sequence[str]) -> tuple[argparse.Namespace, ParameterStore, EventMission | None]:
+    """Parse flags into (args, parameter store, mission); raises _UsageError/ValueError (one line)."""
+    args = build_parser().parse_args(list(argv))
+    parse_address(args.hil)
+    overrides: dict[str, float] = {}
+    for text in args.param:
+        name, value = parse_assignment(text)
+        overrides[name] = value
+    if args.max_rpm is not None:
+        overrides["MAX_RPM"] = args.max_rpm
+    if args.fin_max_deg is not None:
+        overrides["FIN_MAX_DEG"] = args.fin_max_deg
+    if args.truth:
+        overrides["EST_TRUTH"] = 1.0
+    params = ParameterStore(DEFAULT_SPECS, overrides)
+    mission = None
+    if args.mission:
+        mission = load_event_file(args.mission, max_rpm=params.get("MAX_RPM"),
+                                  fin_max_deg=params.get("FIN_MAX_DEG"))
+        if args.duration is not None:
+            mission = with_duration(mission, args.duration)
+    elif args.auto_arm:
+        raise _UsageError("--auto-arm needs --mission FILE")
+    return args, params, mission
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the process exit code."""
+    from autopilot.app import EXIT_SIGINT, Vehicle, run
+
+    try:
+        args, params, mission = configure(sys.argv[1:] if argv is None else argv)
+    except (_UsageError, ParamError, MissionFileError, HilAddressError) as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except KeyboardInterrupt:
+        return EXIT_SIGINT
+    if args.list_params:
+        for name in params.names:
+            s = params.spec(name)
+            print(f"{name:16s} {params.get(name):<12g} [{s.min:g}, {s.max:g}] {s.unit:12s} "
+                  f"{s.description}")
+        return 0
+    try:
+        link = HilSocket(args.hil)
+    except (HilAddressError, OSError) as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    vehicle = Vehicle(params, mission, auto_arm=args.auto_arm, origin=args.origin)
+    try:
+        return run(vehicle, link, startup_timeout_s=args.startup_timeout)
+    except KeyboardInterrupt:
+        return EXIT_SIGINT
+    finally:
+        link.close()
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

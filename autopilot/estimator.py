@@ -1,0 +1,443 @@
+"""State estimation from HIL messages only (decoded into the small dataclasses below).
+
+- depth from abs_pressure: depth = (p − p0)·100 / (ρ g), p in hPa; depth rate by a first-order
+  low-pass of the finite difference;
+- attitude: Mahony complementary filter on the quaternion q_nb (body FRD → NED): gyro
+  integration, corrected toward the accelerometer's "up" (specific force ≈ (0, 0, −g) body at
+  rest) and toward the tilt-compensated magnetic heading (+ declination), about the earth
+  vertical only, so the magnetometer never tilts the estimate;
+- velocity from the DVL (ODOMETRY body velocity over ground), or u = k·rpm when the DVL is stale;
+- position by dead reckoning in NED; a GPS fix (surface only) resets north/east through a
+  flat-earth conversion about the origin (a parameter, or the first fix); down = depth.
+- truth mode: HIL_STATE_QUATERNION is taken as the estimate.
+
+Everything is driven by message ``time_usec``; ``dt`` comes from consecutive sensor frames.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.params import ParameterStore
+
+Vec3 = tuple[float, float, float]
+
+# MAV_SYS_STATUS_SENSOR bits used in ``Estimate.health``
+SENSOR_GYRO = 1
+SENSOR_ACCEL = 2
+SENSOR_MAG = 4
+SENSOR_ABS_PRESSURE = 8
+SENSOR_GPS = 32
+SENSOR_DVL = 128  # VISION_POSITION: no standard DVL bit
+SENSOR_ALTIMETER = 256  # LASER_POSITION: no standard altimeter bit
+SENSOR_TRUTH = 512  # EXTERNAL_GROUND_TRUTH
+SENSOR_AHRS = 0x200000
+
+_UPDATED_ACCEL, _UPDATED_GYRO, _UPDATED_MAG, _UPDATED_PRESS = 0x007, 0x038, 0x1C0, 0x200
+
+WGS84_A_M = 6378137.0
+WGS84_E2 = 6.69437999014e-3
+GPS_TIMEOUT_S = 2.0
+
+
+@dataclass(frozen=True)
+class SensorFrame:
+    """HIL_SENSOR: specific force m/s², gyro rad/s, mag gauss (all body FRD), pressure hPa."""
+
+    time_usec: int
+    accel_m_s2: Vec3
+    gyro_rad_s: Vec3
+    mag_gauss: Vec3
+    abs_pressure_hpa: float
+    temperature_c: float = 0.0
+    fields_updated: int = 0x1BFF
+
+
+@dataclass(frozen=True)
+class GpsFix:
+    """HIL_GPS: fix type, WGS84 lat/lon deg, altitude m (up; = −depth), NED velocity m/s."""
+
+    time_usec: int
+    fix_type: int
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    v_ned_m_s: Vec3 = (0.0, 0.0, 0.0)
+
+
+@dataclass(frozen=True)
+class DvlVelocity:
+    """ODOMETRY from the DVL: body FRD velocity over ground, m/s."""
+
+    time_usec: int
+    v_body_m_s: Vec3
+    quality: int = 100
+
+
+@dataclass(frozen=True)
+class Altimeter:
+    """DISTANCE_SENSOR pointing down: distance above the seafloor, m."""
+
+    distance_m: float
+
+
+@dataclass(frozen=True)
+class TruthState:
+    """HIL_STATE_QUATERNION: q_nb (w,x,y,z), body rates rad/s, lat/lon deg, alt m, NED vel m/s."""
+
+    time_usec: int
+    q_nb: tuple[float, float, float, float]
+    omega_body_rad_s: Vec3
+    lat_deg: float
+    lon_deg: float
+    alt_m: float
+    v_ned_m_s: Vec3
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Estimator constants (SI; pressure in hPa); ``origin`` = (lat, lon) deg or None."""
+
+    surface_pressure_hpa: float = 1013.25
+    water_density_kg_m3: float = 1026.0
+    gravity_m_s2: float = 9.81
+    depth_rate_tau_s: float = 1.0
+    ahrs_kp: float = 0.5
+    ahrs_ki: float = 0.01
+    mag_declination_rad: float = 0.0
+    dvl_timeout_s: float = 2.0
+    speed_per_rpm: float = 2.0 / 880.0
+    truth: bool = False
+    origin: tuple[float, float] | None = None
+
+    def __post_init__(self) -> None:
+        if self.water_density_kg_m3 <= 0.0 or self.gravity_m_s2 <= 0.0:
+            raise ValueError("EstimatorConfig: water density and gravity must be > 0")
+        if self.depth_rate_tau_s < 0.0 or self.ahrs_kp < 0.0 or self.ahrs_ki < 0.0:
+            raise ValueError("EstimatorConfig: tau and AHRS gains must be >= 0")
+        if self.origin is not None:
+            lat, lon = self.origin
+            if not (-90.0 < lat < 90.0 and -180.0 <= lon <= 180.0):
+                raise ValueError(f"EstimatorConfig: origin {self.origin} out of range")
+
+    @classmethod
+    def from_params(cls, p: ParameterStore, origin: tuple[float, float] | None = None
+                    ) -> "EstimatorConfig":
+        return cls(
+            surface_pressure_hpa=p.get("SURF_P_HPA"), water_density_kg_m3=p.get("WATER_RHO"),
+            gravity_m_s2=p.get("GRAVITY"), depth_rate_tau_s=p.get("DRATE_TAU_S"),
+            ahrs_kp=p.get("AHRS_KP"), ahrs_ki=p.get("AHRS_KI"),
+            mag_declination_rad=math.radians(p.get("MAG_DECL_DEG")),
+            dvl_timeout_s=p.get("DVL_TIMEOUT_S"), speed_per_rpm=p.get("SPD_PER_RPM"),
+            truth=p.get("EST_TRUTH") >= 0.5, origin=origin,
+        )
+
+
+@dataclass(frozen=True)
+class Estimate:
+    """The autopilot's belief at ``time_usec`` (NED earth frame, FRD body frame, SI units)."""
+
+    time_usec: int
+    q_nb: tuple[float, float, float, float]
+    roll_rad: float
+    pitch_rad: float
+    yaw_rad: float
+    omega_body_rad_s: Vec3
+    euler_rates_rad_s: Vec3
+    v_body_m_s: Vec3
+    v_ned_m_s: Vec3
+    pos_ned_m: Vec3
+    depth_m: float
+    depth_rate_m_s: float
+    speed_m_s: float
+    lat_deg: float | None
+    lon_deg: float | None
+    origin: tuple[float, float] | None
+    altitude_m: float | None
+    velocity_source: str
+    present: int
+    health: int
+
+    @property
+    def time_s(self) -> float:
+        return self.time_usec * 1e-6
+
+
+# ---------------------------------------------------------------- pure helpers
+
+
+def depth_from_pressure(abs_pressure_hpa: float, surface_hpa: float, rho_kg_m3: float,
+                        g_m_s2: float) -> float:
+    """Depth m (+ down) from absolute pressure hPa: (p − p0)·100 / (ρ g)."""
+    return (abs_pressure_hpa - surface_hpa) * 100.0 / (rho_kg_m3 * g_m_s2)
+
+
+def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Hamilton product a ⊗ b, (w, x, y, z)."""
+    aw, ax, ay, az = a
+    bw, bx, by, bz = b
+    return np.array([
+        aw * bw - ax * bx - ay * by - az * bz,
+        aw * bx + ax * bw + ay * bz - az * by,
+        aw * by - ax * bz + ay * bw + az * bx,
+        aw * bz + ax * by - ay * bx + az * bw,
+    ])
+
+
+def quat_to_rotation(q: np.ndarray) -> np.ndarray:
+    """R_nb (body → NED) from q_nb (w, x, y, z)."""
+    w, x, y, z = q
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def euler_to_quat(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
+    """q_nb for R = Rz(ψ)·Ry(θ)·Rx(φ)."""
+    cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
+    cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
+    cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
+    return np.array([
+        cr * cp * cy + sr * sp * sy,
+        sr * cp * cy - cr * sp * sy,
+        cr * sp * cy + sr * cp * sy,
+        cr * cp * sy - sr * sp * cy,
+    ])
+
+
+def quat_to_euler(q: np.ndarray) -> tuple[float, float, float]:
+    """(roll, pitch, yaw) rad, ZYX, yaw in (−π, π]."""
+    w, x, y, z = q
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+def euler_rates(roll_rad: float, pitch_rad: float, omega_body: np.ndarray) -> Vec3:
+    """(φ̇, θ̇, ψ̇) rad/s from body rates (p, q, r) (Fossen 2011, Eq. 2.28)."""
+    p, q, r = omega_body
+    sr, cr = math.sin(roll_rad), math.cos(roll_rad)
+    cp = max(math.cos(pitch_rad), 1e-6)
+    tp = math.sin(pitch_rad) / cp
+    return (p + tp * (q * sr + r * cr), q * cr - r * sr, (q * sr + r * cr) / cp)
+
+
+def tilt_from_accel(f_body: np.ndarray) -> tuple[float, float]:
+    """(roll, pitch) rad from the specific force at rest, f = R_nbᵀ·(0, 0, −g)."""
+    fx, fy, fz = f_body
+    return math.atan2(-fy, -fz), math.atan2(fx, math.hypot(fy, fz))
+
+
+def mag_heading(mag_body: np.ndarray, roll_rad: float, pitch_rad: float,
+                declination_rad: float) -> float:
+    """True heading rad from a body-frame magnetometer, tilt-compensated with roll/pitch."""
+    sr, cr = math.sin(roll_rad), math.cos(roll_rad)
+    sp, cp = math.sin(pitch_rad), math.cos(pitch_rad)
+    mx, my, mz = mag_body
+    # Ry(θ)·Rx(φ)·m: the field in the yawed-but-level frame
+    hy = cr * my - sr * mz
+    hx = cp * mx + sp * (sr * my + cr * mz)
+    return math.atan2(-hy, hx) + declination_rad
+
+
+def geodetic_to_ne(lat_deg: float, lon_deg: float, origin: tuple[float, float]) -> tuple[float, float]:
+    """Flat-earth north/east m of (lat, lon) about ``origin`` (WGS84 radii of curvature)."""
+    lat0 = math.radians(origin[0])
+    s2 = math.sin(lat0) ** 2
+    r_n = WGS84_A_M * (1 - WGS84_E2) / (1 - WGS84_E2 * s2) ** 1.5
+    r_e = WGS84_A_M / math.sqrt(1 - WGS84_E2 * s2)
+    d_lon = (lon_deg - origin[1] + 540.0) % 360.0 - 180.0
+    return (math.radians(lat_deg - origin[0]) * r_n,
+            math.radians(d_lon) * r_e * math.cos(lat0))
+
+
+def ne_to_geodetic(north_m: float, east_m: float, origin: tuple[float, float]) -> tuple[float, float]:
+    """Inverse of :func:`geodetic_to_ne`."""
+    lat0 = math.radians(origin[0])
+    s2 = math.sin(lat0) ** 2
+    r_n = WGS84_A_M * (1 - WGS84_E2) / (1 - WGS84_E2 * s2) ** 1.5
+    r_e = WGS84_A_M / math.sqrt(1 - WGS84_E2 * s2)
+    lat = origin[0] + math.degrees(north_m / r_n)
+    lon = origin[1] + math.degrees(east_m / (r_e * math.cos(lat0)))
+    return lat, (lon + 540.0) % 360.0 - 180.0
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+def _finite(v) -> bool:
+    return all(math.isfinite(x) for x in v)
+
+
+# ---------------------------------------------------------------- the filter
+
+
+class Estimator:
+    """Runs once per new sensor frame: :meth:`update` returns the new :class:`Estimate`."""
+
+    def __init__(self, config: EstimatorConfig | None = None) -> None:
+        self.config = config or EstimatorConfig()
+        self.origin = self.config.origin
+        self.reset()
+
+    def reset(self) -> None:
+        """Forget everything except the configured origin."""
+        self._q: np.ndarray | None = None
+        self._bias = np.zeros(3)
+        self._last_usec: int | None = None
+        self._depth = 0.0
+        self._depth_rate = 0.0
+        self._pos_ne = np.zeros(2)
+        self._dvl: DvlVelocity | None = None
+        self._gps_usec: int | None = None
+        self._altitude: float | None = None
+        self.estimate: Estimate | None = None
+
+    def update(self, frame: SensorFrame, gps: GpsFix | None = None,
+               dvl: DvlVelocity | None = None, truth: TruthState | None = None,
+               altimeter: Altimeter | None = None, rpm: float = 0.0,
+               config: EstimatorConfig | None = None) -> Estimate:
+        """Fold in one step's messages; ``rpm`` (commanded) feeds the no-DVL speed model."""
+        if config is not None:
+            origin = self.origin
+            self.config = config
+            self.origin = config.origin if config.origin is not None else origin
+        c = self.config
+        dt = 0.0 if self._last_usec is None else (frame.time_usec - self._last_usec) * 1e-6
+        if dt < 0.0:
+            self.reset()
+            dt = 0.0
+        self._last_usec = frame.time_usec
+
+        accel = np.array(frame.accel_m_s2, dtype=float)
+        gyro = np.array(frame.gyro_rad_s, dtype=float)
+        mag = np.array(frame.mag_gauss, dtype=float)
+        fu = frame.fields_updated
+        present = 0
+        accel_ok = (fu & _UPDATED_ACCEL) == _UPDATED_ACCEL and _finite(accel)
+        gyro_ok = (fu & _UPDATED_GYRO) == _UPDATED_GYRO and _finite(gyro)
+        mag_ok = (fu & _UPDATED_MAG) == _UPDATED_MAG and _finite(mag) and np.linalg.norm(mag) > 1e-6
+        press_ok = (fu & _UPDATED_PRESS) == _UPDATED_PRESS and math.isfinite(frame.abs_pressure_hpa)
+        present |= SENSOR_ACCEL if accel_ok else 0
+        present |= SENSOR_GYRO if gyro_ok else 0
+        present |= SENSOR_MAG if mag_ok else 0
+        present |= SENSOR_ABS_PRESSURE if press_ok else 0
+        if not gyro_ok:
+            gyro = np.zeros(3)
+
+        self._update_attitude(accel if accel_ok else None, gyro, mag if mag_ok else None, dt)
+        assert self._q is not None
+
+        if press_ok:
+            depth = depth_from_pressure(frame.abs_pressure_hpa, c.surface_pressure_hpa,
+                                        c.water_density_kg_m3, c.gravity_m_s2)
+            if dt > 0.0:
+                raw = (depth - self._depth) / dt
+                alpha = dt / (c.depth_rate_tau_s + dt)
+                self._depth_rate += alpha * (raw - self._depth_rate)
+            self._depth = depth
+
+        if dvl is not None and _finite(dvl.v_body_m_s) and dvl.quality != -1:
+            self._dvl = dvl
+        dvl_fresh = (self._dvl is not None
+                     and (frame.time_usec - self._dvl.time_usec) * 1e-6 <= c.dvl_timeout_s)
+        if dvl_fresh:
+            assert self._dvl is not None
+            v_body = np.array(self._dvl.v_body_m_s, dtype=float)
+            source = "dvl"
+            present |= SENSOR_DVL
+        else:
+            v_body = np.array([c.speed_per_rpm * rpm, 0.0, 0.0])
+            source = "rpm"
+        R_nb = quat_to_rotation(self._q)
+        v_ned = R_nb @ v_body
+        self._pos_ne += v_ned[:2] * dt
+
+        if gps is not None and gps.fix_type >= 2 and math.isfinite(gps.lat_deg) \
+                and math.isfinite(gps.lon_deg):
+            if self.origin is None:
+                self.origin = (gps.lat_deg, gps.lon_deg)
+            self._pos_ne = np.array(geodetic_to_ne(gps.lat_deg, gps.lon_deg, self.origin))
+            self._gps_usec = gps.time_usec
+        if self._gps_usec is not None and \
+                (frame.time_usec - self._gps_usec) * 1e-6 <= GPS_TIMEOUT_S:
+            present |= SENSOR_GPS
+        if altimeter is not None and math.isfinite(altimeter.distance_m):
+            self._altitude = altimeter.distance_m
+            present |= SENSOR_ALTIMETER
+
+        q = self._q
+        omega = gyro + self._bias
+        pos = (float(self._pos_ne[0]), float(self._pos_ne[1]), self._depth)
+        depth, depth_rate = self._depth, self._depth_rate
+        if c.truth and truth is not None and _finite(truth.q_nb) and _finite(truth.omega_body_rad_s):
+            present |= SENSOR_TRUTH
+            q = np.array(truth.q_nb, dtype=float)
+            q /= np.linalg.norm(q)
+            omega = np.array(truth.omega_body_rad_s, dtype=float)
+            v_ned = np.array(truth.v_ned_m_s, dtype=float)
+            v_body = quat_to_rotation(q).T @ v_ned
+            source = "truth"
+            depth, depth_rate = -truth.alt_m, float(v_ned[2])
+            if self.origin is None:
+                self.origin = (truth.lat_deg, truth.lon_deg)
+            n, e = geodetic_to_ne(truth.lat_deg, truth.lon_deg, self.origin)
+            pos = (n, e, depth)
+
+        roll, pitch, yaw = quat_to_euler(q)
+        lat = lon = None
+        if self.origin is not None:
+            lat, lon = ne_to_geodetic(pos[0], pos[1], self.origin)
+        health = present | SENSOR_AHRS
+        self.estimate = Estimate(
+            time_usec=frame.time_usec,
+            q_nb=tuple(float(x) for x in q),  # type: ignore[arg-type]
+            roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw,
+            omega_body_rad_s=tuple(float(x) for x in omega),  # type: ignore[arg-type]
+            euler_rates_rad_s=euler_rates(roll, pitch, omega),
+            v_body_m_s=tuple(float(x) for x in v_body),  # type: ignore[arg-type]
+            v_ned_m_s=tuple(float(x) for x in v_ned),  # type: ignore[arg-type]
+            pos_ned_m=pos, depth_m=depth, depth_rate_m_s=depth_rate,
+            speed_m_s=float(np.linalg.norm(v_body)),
+            lat_deg=lat, lon_deg=lon, origin=self.origin, altitude_m=self._altitude,
+            velocity_source=source, present=present | SENSOR_AHRS, health=health,
+        )
+        return self.estimate
+
+    def _update_attitude(self, accel: np.ndarray | None, gyro: np.ndarray,
+                         mag: np.ndarray | None, dt: float) -> None:
+        c = self.config
+        if self._q is None:
+            roll, pitch = tilt_from_accel(accel) if accel is not None else (0.0, 0.0)
+            yaw = mag_heading(mag, roll, pitch, c.mag_declination_rad) if mag is not None else 0.0
+            self._q = euler_to_quat(roll, pitch, yaw)
+            return
+        if dt <= 0.0:
+            return
+        R_nb = quat_to_rotation(self._q)
+        error = np.zeros(3)
+        if accel is not None:
+            norm = float(np.linalg.norm(accel))
+            if abs(norm - c.gravity_m_s2) < 0.2 * c.gravity_m_s2:
+                up_measured = accel / norm
+                up_estimated = -R_nb[2, :]
+                error += np.cross(up_measured, up_estimated)
+        if mag is not None:
+            roll, pitch, yaw = quat_to_euler(self._q)
+            yaw_error = _wrap(mag_heading(mag, roll, pitch, c.mag_declination_rad) - yaw)
+            error += math.sin(yaw_error) * R_nb[2, :]
+        self._bias += c.ahrs_ki * error * dt
+        omega = gyro + self._bias + c.ahrs_kp * error
+        angle = float(np.linalg.norm(omega)) * dt
+        if angle > 0.0:
+            axis = omega / np.linalg.norm(omega)
+            dq = np.concatenate(([math.cos(angle / 2)], math.sin(angle / 2) * axis))
+            self._q = quat_multiply(self._q, dq)
+            self._q /= np.linalg.norm(self._q)

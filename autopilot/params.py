@@ -1,0 +1,170 @@
+"""Runtime parameter table of the autopilot (MAVLink PARAM_* names, float32 values).
+
+The controllers read the store at every control step, so an accepted ``set`` takes effect on
+the running vehicle at its next control step. Units are the paper's (degrees, metres, RPM,
+seconds); code converts to SI where it uses a value.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from typing import Callable, Mapping, Sequence
+
+import numpy as np
+
+_NAME_RE = re.compile(r"^[A-Z][A-Z0-9_]{0,15}$")
+
+
+class ParamError(ValueError):
+    """A one-line error about a parameter name or value."""
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One parameter: name (≤ 16 chars, upper snake case), default, closed range, unit, text."""
+
+    name: str
+    default: float
+    min: float
+    max: float
+    unit: str
+    description: str
+
+    def __post_init__(self) -> None:
+        if not _NAME_RE.match(self.name):
+            raise ParamError(f"parameter name {self.name!r}: must be 1-16 chars of A-Z, 0-9, _")
+        for label, v in (("default", self.default), ("min", self.min), ("max", self.max)):
+            if not math.isfinite(v):
+                raise ParamError(f"parameter {self.name}: {label} must be finite, got {v}")
+        if not self.min <= self.default <= self.max:
+            raise ParamError(
+                f"parameter {self.name}: default {self.default} outside [{self.min}, {self.max}]"
+            )
+
+
+def _f32(value: float) -> float:
+    return float(np.float32(value))
+
+
+class ParameterStore:
+    """Validated name → float32 value table in a fixed order (index = position in ``names``)."""
+
+    def __init__(
+        self, specs: Sequence[ParamSpec], overrides: Mapping[str, float] | None = None
+    ) -> None:
+        names = tuple(s.name for s in specs)
+        if len(set(names)) != len(names):
+            dup = sorted({n for n in names if names.count(n) > 1})
+            raise ParamError(f"duplicate parameter names: {', '.join(dup)}")
+        self._specs = {s.name: s for s in specs}
+        self.names: tuple[str, ...] = names
+        self._index = {n: i for i, n in enumerate(names)}
+        self._values = {s.name: _f32(s.default) for s in specs}
+        self._subscribers: list[Callable[[str, float], None]] = []
+        for name, value in (overrides or {}).items():
+            self.set(name, value)
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __contains__(self, name: object) -> bool:
+        return name in self._specs
+
+    def spec(self, name: str) -> ParamSpec:
+        """The spec of ``name``; ParamError if unknown."""
+        try:
+            return self._specs[name]
+        except KeyError:
+            raise ParamError(f"unknown parameter {name!r}") from None
+
+    def index(self, name: str) -> int:
+        """Position of ``name`` in ``names``; ParamError if unknown."""
+        self.spec(name)
+        return self._index[name]
+
+    def get(self, name: str) -> float:
+        """Current value of ``name``; ParamError if unknown."""
+        self.spec(name)
+        return self._values[name]
+
+    def set(self, name: str, value: float) -> float:
+        """Validate, store float32-rounded, notify subscribers; return the stored value."""
+        spec = self.spec(name)
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise ParamError(f"parameter {name}: value {value!r} is not a number") from None
+        if not math.isfinite(v):
+            raise ParamError(f"parameter {name}: value {v} is not finite")
+        if not spec.min <= v <= spec.max:
+            raise ParamError(
+                f"parameter {name}: value {v:g} outside [{spec.min:g}, {spec.max:g}] {spec.unit}".rstrip()
+            )
+        stored = _f32(v)
+        self._values[name] = stored
+        for callback in list(self._subscribers):
+            callback(name, stored)
+        return stored
+
+    def subscribe(self, callback: Callable[[str, float], None]) -> None:
+        """Call ``callback(name, stored_value)`` after each accepted ``set``."""
+        self._subscribers.append(callback)
+
+    def as_dict(self) -> dict[str, float]:
+        """All values, in ``names`` order."""
+        return {n: self._values[n] for n in self.names}
+
+
+def parse_assignment(text: str) -> tuple[str, float]:
+    """Parse a command-line ``NAME=VALUE``; ParamError (one line) if malformed."""
+    name, sep, raw = text.partition("=")
+    name = name.strip()
+    if not sep or not name:
+        raise ParamError(f"--param {text!r}: expected NAME=VALUE")
+    try:
+        value = float(raw)
+    except ValueError:
+        raise ParamError(f"--param {name}: value {raw.strip()!r} is not a number") from None
+    return name, value
+
+
+_S = ParamSpec
+DEFAULT_SPECS: tuple[ParamSpec, ...] = (
+    # Paper Table 3 gains; interpretation in docs/autopilot.md (fin deg per unit of error).
+    _S("DEPTH_KP", 0.6, 0.0, 100.0, "deg/m", "depth P gain: elevator deg per m of depth error"),
+    _S("DEPTH_KI", 0.005, 0.0, 100.0, "deg/(m s)", "depth I gain: elevator deg per m*s"),
+    _S("DEPTH_KD", 0.4, 0.0, 100.0, "deg/(m/s)", "depth D gain: elevator deg per m/s depth rate"),
+    _S("HDG_KP", 0.3, 0.0, 100.0, "deg/deg", "heading P gain: rudder deg per deg of error"),
+    _S("HDG_KI", 0.01, 0.0, 100.0, "deg/(deg s)", "heading I gain"),
+    _S("HDG_KD", 0.2, 0.0, 100.0, "deg/(deg/s)", "heading D gain on the yaw rate"),
+    _S("ROLL_KP", 0.25, 0.0, 100.0, "deg/deg", "roll P gain: cross deflection deg per deg"),
+    _S("ROLL_KI", 0.0, 0.0, 100.0, "deg/(deg s)", "roll I gain"),
+    _S("ROLL_KD", 1.0, 0.0, 100.0, "deg/(deg/s)", "roll D gain on the roll rate"),
+    _S("DEPTH_DB_M", 2.0, 0.0, 100.0, "m", "depth deadband: elevator at trim inside"),
+    _S("HDG_DB_DEG", 2.0, 0.0, 180.0, "deg", "heading deadband: rudder at trim inside"),
+    _S("ROLL_ON_DEG", 1.0, 0.0, 180.0, "deg", "roll control only when |roll| exceeds this"),
+    _S("DEPTH_D_SRC", 0.0, 0.0, 1.0, "", "depth D input: 0 depth rate (+down), 1 body w (Eq. 12)"),
+    _S("PITCH_KD", 0.0, 0.0, 100.0, "deg/(deg/s)", "optional pitch damping on elevator (0 = off)"),
+    _S("CTRL_RATE_HZ", 1.0, 0.01, 100.0, "Hz", "control rate on simulation time (paper: 1 Hz)"),
+    _S("FIN_MAX_DEG", 15.0, 0.1, 90.0, "deg", "vehicle max fin deflection (HIL scaling)"),
+    _S("FIN_LIM_DEG", 15.0, 0.0, 90.0, "deg", "controller output limit per axis"),
+    _S("MAX_RPM", 1500.0, 1.0, 100000.0, "rpm", "vehicle max propeller rpm (HIL scaling)"),
+    _S("TRIM_ELEV_DEG", 0.0, -90.0, 90.0, "deg", "elevator trim (held inside the deadband)"),
+    _S("TRIM_RUD_DEG", 0.0, -90.0, 90.0, "deg", "rudder trim (held inside the deadband)"),
+    _S("CRUISE_RPM", 880.0, -100000.0, 100000.0, "rpm", "rpm for waypoint legs and hold modes"),
+    _S("SPD_PER_RPM", 2.0 / 880.0, 0.0, 1.0, "(m/s)/rpm", "speed model when no DVL (2 m/s at 880)"),
+    _S("WP_RADIUS_M", 10.0, 0.1, 10000.0, "m", "waypoint acceptance radius"),
+    _S("LOS_LOOKAHEAD_M", 20.0, 0.1, 10000.0, "m", "line-of-sight lookahead distance"),
+    _S("EST_TRUTH", 0.0, 0.0, 1.0, "", "1: use HIL_STATE_QUATERNION truth instead of sensors"),
+    _S("AHRS_KP", 0.5, 0.0, 100.0, "1/s", "Mahony proportional gain"),
+    _S("AHRS_KI", 0.01, 0.0, 10.0, "1/s^2", "Mahony integral gain (gyro bias)"),
+    _S("MAG_DECL_DEG", 0.0, -180.0, 180.0, "deg", "magnetic declination, east positive"),
+    _S("SURF_P_HPA", 1013.25, 500.0, 1500.0, "hPa", "surface (atmospheric) pressure"),
+    _S("WATER_RHO", 1026.0, 900.0, 1100.0, "kg/m^3", "water density for depth from pressure"),
+    _S("GRAVITY", 9.81, 9.0, 10.5, "m/s^2", "gravity for depth from pressure"),
+    _S("DRATE_TAU_S", 1.0, 0.0, 60.0, "s", "depth-rate low-pass time constant"),
+    _S("DVL_TIMEOUT_S", 2.0, 0.0, 3600.0, "s", "DVL older than this: speed-from-rpm model"),
+    _S("LINK_TIMEOUT_S", 5.0, 0.1, 3600.0, "s", "wall time without frames => link lost, exit"),
+)

@@ -1,0 +1,131 @@
+"""The ``AP_STATUS`` DEBUG_FLOAT_ARRAY layout (docs/hil.md) and its builder.
+
+Angles in rad, depth in m (+ down). The reserved slots the autopilot uses (docs/autopilot.md):
+48 mission complete (0/1; the simulator stops a run on it), 49 mission state code
+(``MISSION_STATE_CODES``), 50 mission time s (−1 before start), 51 sensor health bits
+(MAV_SYS_STATUS_SENSOR), 52 velocity source (0 rpm model, 1 DVL, 2 truth).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Mapping
+
+from autopilot.controllers import ControlOutput
+from autopilot.estimator import Estimate
+
+AP_STATUS_NAME = "AP_STATUS"
+AP_STATUS_ARRAY_ID = 1
+
+AP_STATUS_FIELDS: tuple[str, ...] = (
+    "mode", "armed", "mission_item", "control_updated",
+    "est_north_m", "est_east_m", "est_down_m", "est_depth_m",
+    "est_roll_rad", "est_pitch_rad", "est_yaw_rad",
+    "est_u_m_s", "est_v_m_s", "est_w_m_s",
+    "est_p_rad_s", "est_q_rad_s", "est_r_rad_s",
+    "target_depth_m", "target_heading_rad", "target_roll_rad", "target_rpm",
+    "depth_error_m", "depth_p", "depth_i", "depth_d", "elevator_cmd_rad",
+    "heading_error_rad", "heading_p", "heading_i", "heading_d", "rudder_cmd_rad",
+    "roll_error_rad", "roll_p", "roll_i", "roll_d", "roll_cmd_rad",
+    "rpm_cmd",
+    "fin_upper_rudder_cmd_rad", "fin_lower_rudder_cmd_rad",
+    "fin_port_elevator_cmd_rad", "fin_starboard_elevator_cmd_rad",
+    "depth_in_deadband", "heading_in_deadband", "roll_control_active",
+    "est_speed_m_s", "target_north_m", "target_east_m", "depth_rate_m_s",
+) + tuple(f"reserved_{i}" for i in range(48, 58))
+
+AP_STATUS_LEN = 58
+FIELD_INDEX: dict[str, int] = {name: i for i, name in enumerate(AP_STATUS_FIELDS)}
+
+MISSION_COMPLETE_INDEX = 48
+MISSION_STATE_INDEX = 49
+MISSION_TIME_INDEX = 50
+SENSOR_HEALTH_INDEX = 51
+VELOCITY_SOURCE_INDEX = 52
+
+MISSION_STATE_CODES: dict[str, int] = {"none": 0, "ready": 1, "running": 2, "complete": 3}
+VELOCITY_SOURCE_CODES: dict[str, int] = {"rpm": 0, "dvl": 1, "truth": 2}
+
+assert len(AP_STATUS_FIELDS) == AP_STATUS_LEN
+
+
+def build_status(values: Mapping[str, float]) -> list[float]:
+    """Data list of AP_STATUS_LEN floats from {field name: value}; absent fields are 0.
+    Unknown names raise KeyError (a programming error)."""
+    data = [0.0] * AP_STATUS_LEN
+    for name, value in values.items():
+        data[FIELD_INDEX[name]] = float(value)
+    return data
+
+
+@dataclass(frozen=True)
+class StatusInputs:
+    """Everything one AP_STATUS row is built from (rad, m, rpm)."""
+
+    mode: int
+    armed: bool
+    mission_item: int
+    control_updated: bool
+    estimate: Estimate
+    output: ControlOutput
+    target_depth_m: float
+    target_heading_rad: float
+    target_rpm: float
+    rpm_cmd: float
+    fins_rad: tuple[float, float, float, float]
+    target_ne: tuple[float, float] | None
+    mission_state: str
+    mission_time_s: float
+
+
+def status_values(s: StatusInputs) -> dict[str, float]:
+    """{field name: value} for one AP_STATUS row."""
+    est, out = s.estimate, s.output
+    nan = math.nan
+    v: dict[str, float] = {
+        "mode": s.mode, "armed": 1.0 if s.armed else 0.0,
+        "mission_item": s.mission_item, "control_updated": 1.0 if s.control_updated else 0.0,
+        "est_north_m": est.pos_ned_m[0], "est_east_m": est.pos_ned_m[1],
+        "est_down_m": est.pos_ned_m[2], "est_depth_m": est.depth_m,
+        "est_roll_rad": est.roll_rad, "est_pitch_rad": est.pitch_rad, "est_yaw_rad": est.yaw_rad,
+        "est_u_m_s": est.v_body_m_s[0], "est_v_m_s": est.v_body_m_s[1],
+        "est_w_m_s": est.v_body_m_s[2],
+        "est_p_rad_s": est.omega_body_rad_s[0], "est_q_rad_s": est.omega_body_rad_s[1],
+        "est_r_rad_s": est.omega_body_rad_s[2],
+        "target_depth_m": s.target_depth_m, "target_heading_rad": s.target_heading_rad,
+        "target_roll_rad": 0.0, "target_rpm": s.target_rpm,
+        "depth_error_m": out.depth.error,
+        "depth_p": out.depth.pid.p, "depth_i": out.depth.pid.i, "depth_d": out.depth.pid.d,
+        "elevator_cmd_rad": out.elevator_rad,
+        "heading_error_rad": math.radians(out.heading.error),
+        "heading_p": out.heading.pid.p, "heading_i": out.heading.pid.i,
+        "heading_d": out.heading.pid.d, "rudder_cmd_rad": out.rudder_rad,
+        "roll_error_rad": math.radians(out.roll.error),
+        "roll_p": out.roll.pid.p, "roll_i": out.roll.pid.i, "roll_d": out.roll.pid.d,
+        "roll_cmd_rad": out.roll_cmd_rad,
+        "rpm_cmd": s.rpm_cmd,
+        "fin_upper_rudder_cmd_rad": s.fins_rad[0],
+        "fin_lower_rudder_cmd_rad": s.fins_rad[1],
+        "fin_port_elevator_cmd_rad": s.fins_rad[2],
+        "fin_starboard_elevator_cmd_rad": s.fins_rad[3],
+        "depth_in_deadband": 1.0 if out.depth.in_deadband else 0.0,
+        "heading_in_deadband": 1.0 if out.heading.in_deadband else 0.0,
+        "roll_control_active": 1.0 if out.roll.active else 0.0,
+        "est_speed_m_s": est.speed_m_s,
+        "target_north_m": s.target_ne[0] if s.target_ne else nan,
+        "target_east_m": s.target_ne[1] if s.target_ne else nan,
+        "depth_rate_m_s": est.depth_rate_m_s,
+    }
+    v[AP_STATUS_FIELDS[MISSION_COMPLETE_INDEX]] = 1.0 if s.mission_state == "complete" else 0.0
+    v[AP_STATUS_FIELDS[MISSION_STATE_INDEX]] = float(MISSION_STATE_CODES[s.mission_state])
+    v[AP_STATUS_FIELDS[MISSION_TIME_INDEX]] = s.mission_time_s
+    v[AP_STATUS_FIELDS[SENSOR_HEALTH_INDEX]] = float(est.health)
+    v[AP_STATUS_FIELDS[VELOCITY_SOURCE_INDEX]] = float(
+        VELOCITY_SOURCE_CODES.get(est.velocity_source, 0))
+    return v
+
+
+def status_data(s: StatusInputs) -> list[float]:
+    """The 58-float DEBUG_FLOAT_ARRAY data for one step."""
+    return build_status(status_values(s))
