@@ -1,0 +1,174 @@
+"""UDP sockets for the GCS link: endpoint parsing, several endpoints, peer tracking.
+
+`udpout:HOST:PORT` — send to a fixed address (a GCS listening there) from one shared local socket,
+and answer it when it talks back. `udpin:HOST:PORT` — listen on that address and answer whoever
+sends to it. Peers learned from incoming traffic are dropped quietly after `peer_timeout_s` of
+silence; fixed udpout targets are never dropped. Every call is non-blocking.
+"""
+
+from __future__ import annotations
+
+import errno
+import ipaddress
+import logging
+import socket
+from dataclasses import dataclass
+from typing import Hashable, Iterable, Sequence
+
+log = logging.getLogger(__name__)
+
+DEFAULT_ENDPOINTS = ("udpout:127.0.0.1:14550", "udpout:127.0.0.1:14540")
+MAX_DATAGRAMS_PER_POLL = 256
+_RECV_SIZE = 65535
+
+
+class EndpointError(ValueError):
+    """A bad endpoint string; the message is one line naming it."""
+
+
+@dataclass(frozen=True)
+class Endpoint:
+    kind: str          # "udpin" | "udpout"
+    host: str
+    port: int
+
+    def __str__(self) -> str:
+        return f"{self.kind}:{self.host}:{self.port}"
+
+
+def parse_endpoint(text: str) -> Endpoint:
+    """Parse `udpin:HOST:PORT`, `udpout:HOST:PORT` (or `udpin:PORT`, loopback), like mavutil."""
+    parts = text.strip().split(":")
+    if len(parts) == 2 and parts[0] in ("udpin", "udpout"):
+        parts = [parts[0], "127.0.0.1", parts[1]]
+    if len(parts) != 3 or parts[0] not in ("udpin", "udpout"):
+        raise EndpointError(f"GCS endpoint {text!r}: expected udpin:HOST:PORT or udpout:HOST:PORT")
+    kind, host, port_text = parts
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise EndpointError(f"GCS endpoint {text!r}: port {port_text!r} is not a number") from None
+    if not (1 <= port <= 65535 or (kind == "udpin" and port == 0)):
+        raise EndpointError(f"GCS endpoint {text!r}: port {port} outside 1..65535")
+    if host == "localhost":
+        host = "127.0.0.1"
+    try:
+        ipaddress.IPv4Address(host)
+    except ValueError:
+        raise EndpointError(f"GCS endpoint {text!r}: host {host!r} is not an IPv4 address") from None
+    if kind == "udpout" and host == "0.0.0.0":
+        raise EndpointError(f"GCS endpoint {text!r}: cannot send to 0.0.0.0")
+    return Endpoint(kind, host, port)
+
+
+def _is_loopback(host: str) -> bool:
+    return ipaddress.IPv4Address(host).is_loopback
+
+
+@dataclass
+class _Peer:
+    sock_index: int
+    addr: tuple[str, int]
+    last_seen_s: float
+    fixed: bool
+
+
+class UdpTransport:
+    """Non-blocking UDP for several endpoints. Peers are keys `(socket index, (host, port))`."""
+
+    def __init__(self, endpoints: Sequence[Endpoint], peer_timeout_s: float = 10.0) -> None:
+        if peer_timeout_s <= 0:
+            raise ValueError(f"peer_timeout_s must be > 0, got {peer_timeout_s}")
+        self._peer_timeout_s = peer_timeout_s
+        self._socks: list[socket.socket] = []
+        self._peers: dict[Hashable, _Peer] = {}
+        self._send_errors = 0
+        try:
+            outs = [e for e in endpoints if e.kind == "udpout"]
+            if outs:
+                bind_host = "127.0.0.1" if all(_is_loopback(e.host) for e in outs) else "0.0.0.0"
+                idx = self._open((bind_host, 0))
+                for e in outs:
+                    self._peers[(idx, (e.host, e.port))] = _Peer(idx, (e.host, e.port), 0.0, True)
+            for e in endpoints:
+                if e.kind == "udpin":
+                    self._open((e.host, e.port), name=str(e))
+        except BaseException:
+            self.close()
+            raise
+
+    def _open(self, addr: tuple[str, int], name: str = "") -> int:
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            sock.setblocking(False)
+            sock.bind(addr)
+        except OSError as exc:
+            sock.close()
+            raise EndpointError(f"GCS endpoint {name or addr}: cannot bind {addr[0]}:{addr[1]}: {exc.strerror}") from None
+        self._socks.append(sock)
+        return len(self._socks) - 1
+
+    @property
+    def sockets(self) -> list[socket.socket]:
+        """For select(): the link has work when any of these is readable."""
+        return list(self._socks)
+
+    def local_address(self, sock_index: int = 0) -> tuple[str, int]:
+        return self._socks[sock_index].getsockname()
+
+    def peers(self) -> list[Hashable]:
+        return list(self._peers)
+
+    def receive(self) -> list[tuple[Hashable, bytes]]:
+        """Every pending datagram (bounded per call) as (peer key, bytes)."""
+        out: list[tuple[Hashable, bytes]] = []
+        for idx, sock in enumerate(self._socks):
+            while len(out) < MAX_DATAGRAMS_PER_POLL:
+                try:
+                    data, addr = sock.recvfrom(_RECV_SIZE)
+                except (BlockingIOError, InterruptedError):
+                    break
+                except OSError:
+                    continue        # ICMP port-unreachable from a GCS that is not running
+                out.append(((idx, addr[:2]), data))
+        return out
+
+    def touch(self, peer: Hashable, now_wall_s: float) -> None:
+        """Record a valid message from `peer` (adds it when new)."""
+        p = self._peers.get(peer)
+        if p is None:
+            idx, addr = peer  # type: ignore[misc]
+            self._peers[peer] = _Peer(idx, addr, now_wall_s, False)
+            log.info("GCS peer %s:%d joined", addr[0], addr[1])
+        else:
+            p.last_seen_s = now_wall_s
+
+    def expire(self, now_wall_s: float) -> None:
+        """Drop learned peers silent for longer than the timeout."""
+        for key in [k for k, p in self._peers.items()
+                    if not p.fixed and now_wall_s - p.last_seen_s > self._peer_timeout_s]:
+            log.info("GCS peer %s:%d gone", *self._peers[key].addr)
+            del self._peers[key]
+
+    def send(self, data: bytes, peer: Hashable | None = None) -> None:
+        """Send to one peer, or to every peer when `peer` is None. Never raises on network errors."""
+        targets: Iterable[_Peer]
+        if peer is None:
+            targets = self._peers.values()
+        else:
+            p = self._peers.get(peer)
+            targets = (p,) if p is not None else ()
+        for p in targets:
+            try:
+                self._socks[p.sock_index].sendto(data, p.addr)
+            except OSError as exc:
+                if exc.errno not in (errno.ECONNREFUSED, errno.EAGAIN):
+                    self._send_errors += 1
+                    if self._send_errors in (1, 10, 100) or self._send_errors % 1000 == 0:
+                        log.warning("GCS send to %s:%d failed: %s (%d errors)", p.addr[0], p.addr[1],
+                                    exc.strerror, self._send_errors)
+
+    def close(self) -> None:
+        for sock in self._socks:
+            sock.close()
+        self._socks = []
