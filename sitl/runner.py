@@ -362,6 +362,8 @@ class SitlRunner:
         final_logged = False
         crashed = ""
         status, reason = ExitStatus.DURATION_REACHED, f"duration {cfg.duration_s:g} s reached"
+        errstate = np.errstate(over="ignore", invalid="ignore", divide="ignore")  # checked explicitly
+        errstate.__enter__()
         try:
             self._await_peer()
             if pacer is not None:
@@ -376,6 +378,9 @@ class SitlRunner:
                 # 1. sensors from the truth state (accelerations with the actuators held so far)
                 ev_now = dynamics.evaluate(t, x, applied, params, env)
                 f_body = dynamics.specific_force_body(x, ev_now.x_dot, env)
+                if not np.all(np.isfinite(f_body)):
+                    raise _Stop(ExitStatus.NON_FINITE_STATE, f"non-finite accelerations at step {k} "
+                                                            f"(t={t:.3f} s)")
                 frame, sensor_state = sample_sensors(k, t, h, x, f_body, env, self.sp, sensor_state, rngs)
                 lat, lon, alt = env.ned_to_geodetic(x[st.POS])
                 vel_ned = st.vel_ned(x)
@@ -440,6 +445,7 @@ class SitlRunner:
                 if not final_logged and np.all(np.isfinite(x)):
                     self._log_final_state(k, x, applied)
             finally:
+                errstate.__exit__(None, None, None)
                 if crashed:
                     reason = crashed
                 self.log.log_event(self._t_s, "info" if status.ok and not crashed else "error",

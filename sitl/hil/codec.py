@@ -53,16 +53,23 @@ class Truth:
     specific_force_body_m_s2: np.ndarray  # (3,)
 
 
+def _clamp_int(v: float, lo: int, hi: int) -> int:
+    """Round and saturate into an integer field; NaN → 0 (the runner stops on non-finite state)."""
+    if v != v:
+        return 0
+    return int(min(hi, max(lo, round(v)))) if math.isfinite(v) else (hi if v > 0 else lo)
+
+
 def _i16(v: float) -> int:
-    return int(min(32767, max(-32768, round(v))))
+    return _clamp_int(v, -32768, 32767)
 
 
 def _u16(v: float, cap: int = 65534) -> int:
-    return int(min(cap, max(0, round(v))))
+    return _clamp_int(v, 0, cap)
 
 
 def _i32(v: float) -> int:
-    return int(min(2**31 - 1, max(-(2**31), round(v))))
+    return _clamp_int(v, -(2**31), 2**31 - 1)
 
 
 def _f(v: Any) -> float:

@@ -1,0 +1,278 @@
+"""`auv-sitl sim` / `python -m sitl`: the HIL simulator process (options: docs/sitl.md).
+
+`add_parser(subparsers)` mounts the subcommand; `run(args) -> int` runs it and returns the exit
+code of `sitl.runner.ExitStatus` (2 for bad input, with a one-line error and no traceback).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import signal
+import sys
+import threading
+from pathlib import Path
+from typing import Any, Callable, Sequence
+
+import numpy as np
+
+from sitl import clock
+from sitl import state as st
+from sitl.environment import CurrentProfile, Environment
+from sitl.hil.transport import DEFAULT_HOST, DEFAULT_PORT, UdpTransport, parse_hil_address
+from sitl.runner import EXIT_USAGE, Mode, RunConfig, RunResult, SitlRunner, run_metadata
+from sitl.sensors import sensor_params_from_mapping
+
+PROG = "auv-sitl sim"
+
+
+class UsageError(ValueError):
+    """Bad command-line input (one-line message)."""
+
+
+def _floats(text: str, n: int, flag: str) -> tuple[float, ...]:
+    parts = [p.strip() for p in text.split(",")]
+    try:
+        values = tuple(float(p) for p in parts)
+    except ValueError:
+        raise UsageError(f"{flag} {text!r}: expected {n} comma-separated numbers") from None
+    if len(values) != n or not all(math.isfinite(v) for v in values):
+        raise UsageError(f"{flag} {text!r}: expected {n} finite comma-separated numbers")
+    return values
+
+
+def load_current_profile(path: str | Path) -> CurrentProfile:
+    """A current profile file: one `depth_m, north_m_s, east_m_s, down_m_s` row per line.
+
+    `#` starts a comment; a first row of non-numbers is a header. Depths strictly increasing.
+    """
+    p = Path(path)
+    try:
+        lines = p.read_text(encoding="utf-8").splitlines()
+    except (OSError, UnicodeDecodeError) as exc:
+        raise UsageError(f"{p}: cannot read current profile: {getattr(exc, 'strerror', None) or exc}") from None
+    depths: list[float] = []
+    rows: list[tuple[float, float, float]] = []
+    first = True
+    for lineno, raw in enumerate(lines, 1):
+        line = raw.split("#", 1)[0].strip()
+        if not line:
+            continue
+        cells = [c.strip() for c in line.replace(";", ",").split(",")]
+        is_first, first = first, False
+        try:
+            values = [float(c) for c in cells]
+        except ValueError:
+            if is_first:
+                continue  # header row
+            raise UsageError(f"{p}:{lineno}: expected numbers 'depth_m, north_m_s, east_m_s, down_m_s', "
+                             f"got {line!r}") from None
+        if len(values) != 4 or not all(math.isfinite(v) for v in values):
+            raise UsageError(f"{p}:{lineno}: expected 4 finite numbers 'depth_m, north_m_s, east_m_s, down_m_s'")
+        if depths and values[0] <= depths[-1]:
+            raise UsageError(f"{p}:{lineno}: depth {values[0]:g} m is not greater than the previous {depths[-1]:g} m")
+        depths.append(values[0])
+        rows.append((values[1], values[2], values[3]))
+    if not depths:
+        raise UsageError(f"{p}: current profile has no rows")
+    return CurrentProfile(tuple(depths), tuple(rows))
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--vehicle", default="etv", help="vehicle name (etv, remus100) or TOML path (default etv)")
+    p.add_argument("--hil", default=f"udp:{DEFAULT_HOST}:{DEFAULT_PORT}", metavar="udp:HOST:PORT",
+                   help="HIL address the simulator listens on (default udp:127.0.0.1:4560)")
+    p.add_argument("--dt", type=float, default=0.1, metavar="S", help="physics step, s (default 0.1)")
+    p.add_argument("--duration", type=float, default=600.0, metavar="S", help="sim time limit, s (default 600)")
+    clk = p.add_mutually_exclusive_group()
+    clk.add_argument("--speed", type=float, default=None, metavar="F",
+                     help="real-time mode paced at F × wall time, never waiting for the autopilot")
+    clk.add_argument("--realtime", action="store_true", help="real-time mode at ×1 (same as --speed 1)")
+    p.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
+    p.add_argument("--noise", choices=("on", "off"), default="on", help="sensor noise and biases (default on)")
+    p.add_argument("--sensor", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a [sensors] value for this run (repeatable), e.g. gps_rate_hz=5")
+    cur = p.add_mutually_exclusive_group()
+    cur.add_argument("--current-ned", metavar="N,E,D", help="uniform current, m/s in earth NED")
+    cur.add_argument("--current-profile", metavar="FILE", help="current vs depth file (docs/sitl.md)")
+    p.add_argument("--seafloor-m", type=float, default=None, metavar="D", help="seafloor depth, m (default none)")
+    p.add_argument("--water-density", type=float, default=None, metavar="KG_M3", help="default 1026")
+    p.add_argument("--water-temperature-c", type=float, default=None, metavar="C", help="default 10")
+    p.add_argument("--origin", default=None, metavar="LAT,LON", help="geodetic origin of NED, deg")
+    p.add_argument("--start-ned", default="0,0,0", metavar="N,E,D", help="initial position, m (default 0,0,0)")
+    p.add_argument("--start-euler-deg", default="0,0,0", metavar="R,P,Y", help="initial roll,pitch,yaw, deg")
+    p.add_argument("--start-speed", type=float, default=0.0, metavar="M_S", help="initial surge speed, m/s")
+    p.add_argument("--log", default=None, metavar="PATH", help="MCAP log (default logs/<UTC>_<vehicle>.mcap)")
+    p.add_argument("--connect-timeout", type=float, default=30.0, metavar="S",
+                   help="wall seconds to wait for the autopilot's first datagram and first reply (default 30)")
+    p.add_argument("--reply-timeout", type=float, default=0.5, metavar="S",
+                   help="lockstep: resend a step after S wall seconds without its reply (default 0.5)")
+    p.add_argument("--max-retries", type=int, default=10, metavar="N",
+                   help="lockstep: resends before AUTOPILOT_LOST (default 10)")
+    p.add_argument("--link-timeout", type=float, default=5.0, metavar="S",
+                   help="real time: AUTOPILOT_LOST after S wall seconds without a valid datagram (default 5)")
+    p.add_argument("--allow-seafloor-contact", action="store_true",
+                   help="keep running when the hull touches the seafloor (default: stop)")
+    p.add_argument("--quiet", action="store_true", help="no summary on stdout")
+
+
+def add_parser(subparsers: Any) -> argparse.ArgumentParser:
+    """Mount `sim` on an argparse subparsers object; the handler is `run`."""
+    p = subparsers.add_parser("sim", help="run the HIL simulator (an autopilot flies it over MAVLink)",
+                              description=__doc__.splitlines()[0])
+    add_arguments(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def build_environment(args: argparse.Namespace) -> Environment:
+    kw: dict[str, Any] = {}
+    if args.current_ned:
+        kw["current"] = CurrentProfile.uniform(_floats(args.current_ned, 3, "--current-ned"))
+    elif args.current_profile:
+        kw["current"] = load_current_profile(args.current_profile)
+    if args.seafloor_m is not None:
+        kw["seafloor_depth_m"] = float(args.seafloor_m)
+    if args.water_density is not None:
+        kw["rho_kg_m3"] = float(args.water_density)
+    if args.water_temperature_c is not None:
+        kw["water_temperature_c"] = float(args.water_temperature_c)
+    if args.origin:
+        kw["origin_lat_deg"], kw["origin_lon_deg"] = _floats(args.origin, 2, "--origin")
+    return Environment(**kw)
+
+
+def build_initial_state(args: argparse.Namespace) -> np.ndarray:
+    pos = _floats(args.start_ned, 3, "--start-ned")
+    euler = tuple(math.radians(v) for v in _floats(args.start_euler_deg, 3, "--start-euler-deg"))
+    if not math.isfinite(args.start_speed):
+        raise UsageError(f"--start-speed {args.start_speed}: must be finite")
+    return st.make_state(pos, euler, (float(args.start_speed), 0.0, 0.0))
+
+
+def _sensor_overrides(items: Sequence[str]) -> dict[str, str]:
+    out: dict[str, str] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        if not sep or not key.strip():
+            raise UsageError(f"--sensor {item!r}: expected KEY=VALUE")
+        out[key.strip()] = value.strip()
+    return out
+
+
+_FLAG_OF_FIELD = {"dt_s": "--dt", "duration_s": "--duration", "speed": "--speed",
+                  "connect_timeout_s": "--connect-timeout", "reply_timeout_s": "--reply-timeout",
+                  "max_retries": "--max-retries", "link_timeout_s": "--link-timeout"}
+
+
+def _run_config(**kw: Any) -> RunConfig:
+    try:
+        return RunConfig(**kw)
+    except ValueError as exc:
+        text = str(exc)
+        name = text.split(" ", 1)[0]
+        if name in _FLAG_OF_FIELD:
+            text = _FLAG_OF_FIELD[name] + text[len(name):]
+        raise UsageError(text) from None
+
+
+def default_log_path(vehicle: str) -> Path:
+    return Path("logs") / f"{clock.utc_timestamp()}_{vehicle}.mcap"
+
+
+def _install_signals(flag: threading.Event) -> Callable[[], None]:
+    """SIGINT/SIGTERM set `flag` (the loop then stops with INTERRUPTED); returns a restorer."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+    previous = {}
+    for sig in (signal.SIGINT, signal.SIGTERM):
+        previous[sig] = signal.signal(sig, lambda signum, frame: flag.set())
+
+    def restore() -> None:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
+    return restore
+
+
+def _summary(result: RunResult, wall_s: float, log_path: Path | None) -> str:
+    s = result.stats
+    speed = result.t_end_s / wall_s if wall_s > 0 else float("inf")
+    return (f"{result.status.value}: {result.reason}\n"
+            f"  {result.steps} steps, t = {result.t_end_s:.3f} s sim in {wall_s:.2f} s wall (×{speed:.1f}); "
+            f"depth {st.depth_m(result.final_state):.2f} m\n"
+            f"  link: {s.tx} tx, {s.rx} rx, {s.resends} resends, {s.stale} stale, {s.future} future, "
+            f"{s.malformed} malformed\n"
+            f"  log: {log_path if log_path else '(none)'}")
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run `auv-sitl sim` with parsed arguments; returns the process exit code."""
+    from sitl.log.writer import RunLog  # the log package may be heavy; import when running
+    from sitl.params import load_vehicle
+
+    def fail(text: str) -> int:
+        print(f"{PROG}: error: {text}", file=sys.stderr)
+        return EXIT_USAGE
+
+    try:
+        params = load_vehicle(args.vehicle)
+        sensor_params = sensor_params_from_mapping(params.sensors, source=str(params.source),
+                                                   overrides=_sensor_overrides(args.sensor),
+                                                   noise=(args.noise == "on"))
+        env = build_environment(args)
+        x0 = build_initial_state(args)
+        host, port = parse_hil_address(args.hil)
+        speed = 1.0 if args.realtime else args.speed
+        config = _run_config(dt_s=args.dt, duration_s=args.duration,
+                           mode=Mode.LOCKSTEP if speed is None else Mode.REALTIME,
+                           speed=1.0 if speed is None else speed, seed=args.seed,
+                           connect_timeout_s=args.connect_timeout, reply_timeout_s=args.reply_timeout,
+                           max_retries=args.max_retries, link_timeout_s=args.link_timeout,
+                           stop_on_seafloor=not args.allow_seafloor_contact)
+    except (ValueError, OSError) as exc:  # VehicleFileError, SensorConfigError, EnvironmentError_, ...
+        return fail(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
+
+    log_path = Path(args.log) if args.log else default_log_path(params.name)
+    try:
+        transport = UdpTransport(host, port)
+    except ValueError as exc:
+        return fail(str(exc))
+    try:
+        metadata = {"sitl.run": run_metadata(params, env, sensor_params, config, x0, f"udp:{host}:{port}")}
+        attachments = [(Path(str(params.source)).name if str(params.source).endswith(".toml")
+                        else f"{params.name}.toml", "application/toml", params.source_text.encode("utf-8"))]
+        try:
+            log = RunLog(log_path, metadata=metadata, attachments=attachments, now_fn=clock.monotonic,
+                         flush_interval_s=2.0)
+        except (OSError, ValueError) as exc:
+            return fail(str(exc))
+        if not args.quiet:
+            mode = "lockstep" if config.mode is Mode.LOCKSTEP else f"real time ×{config.speed:g}"
+            print(f"{PROG}: {params.name}, dt {config.dt_s:g} s, {mode}, listening on udp:{host}:{port}, "
+                  f"log {log_path}", flush=True)
+        stop_flag = threading.Event()
+        restore = _install_signals(stop_flag)
+        wall0 = clock.monotonic()
+        try:
+            result = SitlRunner(params, env, sensor_params, config, transport, log, x0=x0,
+                                stop=stop_flag.is_set).run()
+        finally:
+            restore()
+        if not args.quiet:
+            print(_summary(result, clock.monotonic() - wall0, log_path), flush=True)
+        elif not result.status.ok:
+            print(f"{PROG}: {result.status.value}: {result.reason}", file=sys.stderr)
+        return result.exit_code
+    finally:
+        transport.close()
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """`python -m sitl.simulate ...` (the lead mounts `sim` in `auv-sitl`)."""
+    parser = argparse.ArgumentParser(prog=PROG, description=__doc__.splitlines()[0])
+    add_arguments(parser)
+    return run(parser.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())

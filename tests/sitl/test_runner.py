@@ -1,0 +1,189 @@
+"""The SITL loop over loopback UDP against a scripted fake autopilot (lockstep and real time)."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from sitl import clock
+from sitl import state as st
+from sitl.environment import Environment
+from sitl.runner import ExitStatus, Mode
+from sitl.sensors import SensorParams
+from tests.sitl.conftest import read_log, run_sim, states
+from tests.sitl.fake_autopilot import Script
+
+pytestmark = pytest.mark.udp
+
+
+def test_lockstep_clean_run_sends_every_step_once_in_order(tmp_path: Path, etv) -> None:
+    run = run_sim(tmp_path, etv, steps=60)
+    r = run.result
+    assert r.status is ExitStatus.DURATION_REACHED and r.exit_code == 0 and r.steps == 60
+    assert r.t_end_s == pytest.approx(6.0)
+    times = run.autopilot.received_times
+    assert times == [k * 100_000 for k in range(60)]                 # once each, in order
+    assert r.stats.resends == 0 and r.stats.stale == 0 and r.stats.malformed == 0
+    hb = [k for k, f in enumerate(run.autopilot.frames) if "HEARTBEAT" in f.messages]
+    assert hb == [0, 10, 20, 30, 40, 50]                             # every 1 s of sim time
+    topics, meta, att = read_log(run.log_path)
+    assert len(topics["/sim/state"]) == 61                           # x_0 .. x_60
+    assert len(topics["/sim/actuators"]) == len(topics["/sim/sensors"]) == len(topics["/sim/forces"]) == 60
+    assert len(topics["/autopilot/status"]) == 60
+    assert meta["sitl.result"]["status"] == "duration_reached"
+    assert "etv.toml" in att and b"[" in att["etv.toml"]
+    act = sorted(topics["/sim/actuators"], key=lambda m: m["step"])
+    # commanded = 0.6 × max RPM; applied follows through the lag/rate limit, never overshooting
+    assert act[0]["commanded"]["rpm"] == pytest.approx(0.6 * etv.propeller.max_rpm)
+    applied_rpm = [a["applied"]["rpm"] for a in act]
+    assert all(b >= a for a, b in zip(applied_rpm, applied_rpm[1:]))
+    assert 0.0 < applied_rpm[-1] <= 0.6 * etv.propeller.max_rpm + 1e-9
+    assert applied_rpm[-1] > 0.5 * etv.propeller.max_rpm
+    s = states(run.log_path)
+    assert s[-1]["pos_ned_m"]["x"] > 0.5                             # it moved forward
+    rx = topics["/mavlink/hil/rx"]
+    assert {m["msgname"] for m in rx} >= {"HIL_ACTUATOR_CONTROLS", "DEBUG_FLOAT_ARRAY", "HEARTBEAT"}
+
+
+def test_dropped_replies_resend_same_bytes_and_log_same_state(tmp_path: Path, etv) -> None:
+    clean = run_sim(tmp_path, etv, steps=40, name="clean")
+    lossy = run_sim(tmp_path, etv, steps=40, name="lossy", script=Script(drop_first={5: 1, 20: 3}))
+    assert lossy.result.status is ExitStatus.DURATION_REACHED
+    assert lossy.result.stats.resends == 4
+    frames = [f for f in lossy.autopilot.frames if f.time_usec == 2_000_000]
+    assert len(frames) == 4 and len({tuple(f.order) for f in frames}) == 1
+    tx = read_log(lossy.log_path)[0]["/mavlink/hil/tx"]
+    step20 = [m["frame"] for m in tx if m["t_s"] == 2.0]
+    n_per = len(step20) // 4
+    assert [step20[i * n_per:(i + 1) * n_per] for i in range(4)].count(step20[:n_per]) == 4  # byte for byte
+    assert states(lossy.log_path) == states(clean.log_path)
+
+
+def test_duplicate_stale_future_and_garbage_replies_never_step(tmp_path: Path, etv) -> None:
+    clean = run_sim(tmp_path, etv, steps=40, name="clean")
+    noisy = run_sim(tmp_path, etv, steps=40, name="noisy",
+                    script=Script(duplicate={3, 4, 17}, stale_before={8, 9}, future_before={12},
+                                  garbage_before={14}))
+    st_ = noisy.result.stats
+    assert noisy.result.status is ExitStatus.DURATION_REACHED and noisy.result.steps == 40
+    assert st_.stale >= 4 and st_.future == 1 and st_.malformed == 1
+    assert noisy.autopilot.received_times == [k * 100_000 for k in range(40)]
+    assert states(noisy.log_path) == states(clean.log_path)
+    assert any("stale" in w for w in noisy.warnings) and any("future" in w for w in noisy.warnings)
+
+
+def test_late_reply_after_resend_steps_once(tmp_path: Path, etv) -> None:
+    clean = run_sim(tmp_path, etv, steps=30, name="clean")
+    late = run_sim(tmp_path, etv, steps=30, name="late", script=Script(late={10, 11}))
+    assert late.result.status is ExitStatus.DURATION_REACHED
+    assert late.result.stats.resends == 2 and late.result.stats.stale >= 1
+    assert states(late.log_path) == states(clean.log_path)
+
+
+def test_silent_autopilot_is_lost_with_reason_and_complete_log(tmp_path: Path, etv) -> None:
+    t0 = clock.monotonic()
+    run = run_sim(tmp_path, etv, steps=100, script=Script(silent_from=30))
+    wall = clock.monotonic() - t0
+    r = run.result
+    assert r.status is ExitStatus.AUTOPILOT_LOST and r.exit_code == 3
+    assert "step 30" in r.reason and "5 tries" in r.reason and "\n" not in r.reason
+    assert r.stats.resends == 4
+    assert wall < 3.0
+    topics, meta, _ = read_log(run.log_path)  # a finished, readable file
+    assert meta["sitl.result"]["status"] == "autopilot_lost" and meta["sitl.result"]["exit_code"] == "3"
+    assert len(topics["/sim/actuators"]) == 30 and len(topics["/sim/state"]) == 31
+    assert any("autopilot_lost" in m["message"] for m in topics["/log"])
+
+
+def test_no_autopilot_at_all_times_out_on_connect(tmp_path: Path, etv) -> None:
+    run = run_sim(tmp_path, etv, steps=10, start_autopilot=False, connect_timeout_s=0.2)
+    assert run.result.status is ExitStatus.AUTOPILOT_LOST and "connect timeout" in run.result.reason
+    assert run.result.steps == 0
+    assert read_log(run.log_path)[1]["sitl.result"]["status"] == "autopilot_lost"
+
+
+def test_same_seed_identical_log_other_seed_other_noise(tmp_path: Path, etv) -> None:
+    a = run_sim(tmp_path, etv, steps=30, seed=7, name="a")
+    b = run_sim(tmp_path, etv, steps=30, seed=7, name="b")
+    c = run_sim(tmp_path, etv, steps=30, seed=8, name="c")
+    ta, tb, tc = (read_log(r.log_path)[0] for r in (a, b, c))
+    for topic in ("/sim/state", "/sim/forces", "/sim/actuators", "/sim/sensors", "/mavlink/hil/tx"):
+        assert ta[topic] == tb[topic], topic
+    assert ta["/sim/sensors"] != tc["/sim/sensors"]
+
+
+def test_mission_complete_flag_stops_with_completed(tmp_path: Path, etv) -> None:
+    run = run_sim(tmp_path, etv, steps=100, script=Script(complete_at=25))
+    assert run.result.status is ExitStatus.COMPLETED and run.result.exit_code == 0
+    assert run.result.steps == 26 and "t=2.500" in run.result.reason
+
+
+def test_disarmed_autopilot_commands_nothing(tmp_path: Path, etv) -> None:
+    run = run_sim(tmp_path, etv, steps=20, script=Script(armed=False))
+    act = read_log(run.log_path)[0]["/sim/actuators"]
+    assert all(not a["armed"] for a in act)
+    assert all(v == 0.0 for a in act for v in list(a["commanded"].values()) + list(a["applied"].values()))
+
+
+def test_nan_and_out_of_range_controls_are_zeroed_and_clipped(tmp_path: Path, etv) -> None:
+    nan = run_sim(tmp_path, etv, steps=10, name="nan", policy=lambda f: [math.nan, 0, 0, 0, 0])
+    assert nan.result.stats.nan_controls == 10 and any("NaN" in w for w in nan.warnings)
+    act = read_log(nan.log_path)[0]["/sim/actuators"]
+    assert all(a["commanded"]["rpm"] == 0.0 for a in act) and act[0]["controls"][0] is None
+    big = run_sim(tmp_path, etv, steps=10, name="big", policy=lambda f: [3.0, 0, 0, 0, 0])
+    assert big.result.stats.clipped_controls == 10
+    act = read_log(big.log_path)[0]["/sim/actuators"]
+    assert all(a["commanded"]["rpm"] == pytest.approx(etv.propeller.max_rpm) for a in act)
+
+
+def test_interrupt_stops_cleanly(tmp_path: Path, etv) -> None:
+    calls = {"n": 0}
+
+    def stop() -> bool:
+        calls["n"] += 1
+        return calls["n"] > 40
+
+    run = run_sim(tmp_path, etv, steps=200, stop=stop)
+    assert run.result.status is ExitStatus.INTERRUPTED and run.result.exit_code == 130
+    assert 0 < run.result.steps < 200
+    assert read_log(run.log_path)[1]["sitl.result"]["status"] == "interrupted"
+
+
+def test_seafloor_contact_stops_the_run(tmp_path: Path, etv) -> None:
+    x0 = st.make_state(pos_ned_m=(0, 0, 9.85), v_body_m_s=(0, 0, 0.5))
+    run = run_sim(tmp_path, etv, steps=50, x0=x0, env=Environment(seafloor_depth_m=10.0))
+    assert run.result.status is ExitStatus.SEAFLOOR_CONTACT and run.result.exit_code == 5
+    assert "seafloor" in run.result.reason and run.result.steps < 10
+
+
+def test_non_finite_state_stops_without_logging_nan(tmp_path: Path, etv) -> None:
+    x0 = st.make_state(v_body_m_s=(1e200, 0, 0))
+    run = run_sim(tmp_path, etv, steps=20, x0=x0)
+    assert run.result.status is ExitStatus.NON_FINITE_STATE and run.result.exit_code == 4
+    topics, meta, _ = read_log(run.log_path)
+    assert meta["sitl.result"]["status"] == "non_finite_state"
+    text = json.dumps(topics["/sim/state"])
+    assert "NaN" not in text and "Infinity" not in text
+
+
+def test_realtime_mode_paces_and_uses_latest_reply(tmp_path: Path, etv) -> None:
+    t0 = clock.monotonic()
+    run = run_sim(tmp_path, etv, steps=20, mode=Mode.REALTIME, speed=10.0, link_timeout_s=1.0)
+    wall = clock.monotonic() - t0
+    assert run.result.status is ExitStatus.DURATION_REACHED
+    assert 0.19 <= wall < 2.0                     # 2 s of sim at ×10 takes ≥ 0.2 s of wall time
+    act = read_log(run.log_path)[0]["/sim/actuators"]
+    assert sum(a["controls"] is not None for a in act) >= 15
+
+
+def test_realtime_mode_never_waits_for_a_silent_autopilot(tmp_path: Path, etv) -> None:
+    run = run_sim(tmp_path, etv, steps=200, mode=Mode.REALTIME, speed=20.0, link_timeout_s=0.3,
+                  script=Script(silent_from=0))
+    r = run.result
+    assert r.status is ExitStatus.AUTOPILOT_LOST and "real-time" in r.reason
+    assert 40 <= r.steps <= 90                     # 0.3 s wall at ×20 = 6 s sim ≈ 60 steps: never stalled
+    assert r.stats.resends == 0
