@@ -41,6 +41,8 @@ _UPDATED_ACCEL, _UPDATED_GYRO, _UPDATED_MAG, _UPDATED_PRESS = 0x007, 0x038, 0x1C
 WGS84_A_M = 6378137.0
 WGS84_E2 = 6.69437999014e-3
 GPS_TIMEOUT_S = 2.0
+BIAS_LEARN_MAX_ERROR = 0.05  # rad: learn gyro bias only once the filter has converged
+GYRO_BIAS_MAX_RAD_S = 0.02
 
 
 @dataclass(frozen=True)
@@ -268,6 +270,17 @@ def ne_to_geodetic(north_m: float, east_m: float, origin: tuple[float, float]) -
     return lat, (lon + 540.0) % 360.0 - 180.0
 
 
+def _rotate(q: np.ndarray, omega_body: np.ndarray, dt: float) -> np.ndarray:
+    """q ⊗ exp(½·ω·dt): exact for a constant body rate over dt."""
+    rate = float(np.linalg.norm(omega_body))
+    if rate * dt <= 0.0:
+        return q
+    half = 0.5 * rate * dt
+    dq = np.concatenate(([math.cos(half)], math.sin(half) * omega_body / rate))
+    out = quat_multiply(q, dq)
+    return out / np.linalg.norm(out)
+
+
 def _wrap(a: float) -> float:
     return (a + math.pi) % (2 * math.pi) - math.pi
 
@@ -421,6 +434,8 @@ class Estimator:
             return
         if dt <= 0.0:
             return
+        # predict with the bias-corrected gyro, then correct toward accel/mag (no lead)
+        self._q = _rotate(self._q, gyro + self._bias, dt)
         R_nb = quat_to_rotation(self._q)
         error = np.zeros(3)
         if accel is not None:
@@ -433,11 +448,7 @@ class Estimator:
             roll, pitch, yaw = quat_to_euler(self._q)
             yaw_error = _wrap(mag_heading(mag, roll, pitch, c.mag_declination_rad) - yaw)
             error += math.sin(yaw_error) * R_nb[2, :]
-        self._bias += c.ahrs_ki * error * dt
-        omega = gyro + self._bias + c.ahrs_kp * error
-        angle = float(np.linalg.norm(omega)) * dt
-        if angle > 0.0:
-            axis = omega / np.linalg.norm(omega)
-            dq = np.concatenate(([math.cos(angle / 2)], math.sin(angle / 2) * axis))
-            self._q = quat_multiply(self._q, dq)
-            self._q /= np.linalg.norm(self._q)
+        if float(np.linalg.norm(error)) < BIAS_LEARN_MAX_ERROR:
+            self._bias = np.clip(self._bias + c.ahrs_ki * error * dt,
+                                 -GYRO_BIAS_MAX_RAD_S, GYRO_BIAS_MAX_RAD_S)
+        self._q = _rotate(self._q, c.ahrs_kp * error, dt)
