@@ -28,7 +28,7 @@ MAV_MISSION_TYPE_RALLY = 2
 MAV_MISSION_TYPE_ALL = 255
 RETRY_S = 0.25            # re-request a missing item after this long (MAVSDK gives up after ~1 s)
 MAX_RETRIES = 8
-_FLOAT_FRAMES_TO_INT = {0: 5, 3: MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 10: 11}
+_FLOAT_FRAMES_TO_INT = {3: MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, 10: 11}
 
 
 @dataclass
@@ -85,7 +85,7 @@ class MissionServer:
                 item.autocontinue, item.param1, item.param2, item.param3, item.param4)
         if use_int:
             return self._m.MAVLink_mission_item_int_message(*args, item.x, item.y, item.z, item.mission_type)
-        frame = {MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: 3, 5: 0, 11: 10}.get(item.frame, item.frame)
+        frame = {MAV_FRAME_GLOBAL_RELATIVE_ALT_INT: 3, 11: 10}.get(item.frame, item.frame)
         return self._m.MAVLink_mission_item_message(*args[:3], frame, *args[4:], item.x * 1e-7, item.y * 1e-7,
                                                     item.z, item.mission_type)
 

@@ -14,6 +14,8 @@ from typing import Any, Iterable, Mapping
 from autopilot.gcs.codec import clamp_int
 from autopilot.gcs.interface import SENSOR_PREARM_CHECK, VehicleSnapshot
 
+SENSOR_GEOFENCE = 0x100000
+
 MSG_HEARTBEAT = 0
 MSG_SYS_STATUS = 1
 MSG_ATTITUDE = 30
@@ -133,7 +135,8 @@ def heartbeat(m: ModuleType, s: VehicleSnapshot) -> Any:
 def sys_status(m: ModuleType, s: VehicleSnapshot) -> Any:
     present = s.sensors_present | SENSOR_PREARM_CHECK
     enabled = s.sensors_enabled | SENSOR_PREARM_CHECK
-    health = s.sensors_health & ~SENSOR_PREARM_CHECK
+    # No geofence: report its bit healthy, else MAVProxy announces "fence breach" on connect.
+    health = (s.sensors_health & ~SENSOR_PREARM_CHECK) | SENSOR_GEOFENCE
     if s.prearm_ok or s.armed:
         health |= SENSOR_PREARM_CHECK
     return m.MAVLink_sys_status_message(present & 0xFFFFFFFF, enabled & 0xFFFFFFFF, health & 0xFFFFFFFF,
