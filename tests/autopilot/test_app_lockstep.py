@@ -1,0 +1,317 @@
+"""The autopilot process over loopback UDP against a scripted fake simulator (pymavlink frames).
+
+No sleeps: every wait is a socket poll with a deadline.
+"""
+
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink2
+
+from autopilot.app import Vehicle, run
+from autopilot.events import parse_event_text
+from autopilot.hil_link import HilSocket, parse_address, HilAddressError
+from autopilot.params import DEFAULT_SPECS, ParameterStore
+from autopilot.status_layout import AP_STATUS_FIELDS, AP_STATUS_LEN, FIELD_INDEX
+
+pytestmark = pytest.mark.udp
+
+P0, RHO, G = 1013.25, 1026.0, 9.81
+MISSION = "t,rpm,heading_deg,depth_m\n0,880,0,25\n# duration_s = 2\n"
+
+
+class FakeSim:
+    """Listens like the simulator; answers whoever spoke last."""
+
+    def __init__(self):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.port = self.sock.getsockname()[1]
+        self.mav = mavlink2.MAVLink(None, srcSystem=1, srcComponent=51)
+        self.peer = None
+
+    def recv(self, deadline_s=5.0):
+        """(raw, messages) of the next datagram, or (None, []) at the deadline."""
+        end = time.monotonic() + deadline_s
+        while True:
+            left = end - time.monotonic()
+            if left <= 0:
+                return None, []
+            self.sock.settimeout(left)
+            try:
+                data, self.peer = self.sock.recvfrom(65535)
+            except socket.timeout:
+                return None, []
+            parser = mavlink2.MAVLink(None)
+            return data, parser.parse_buffer(data) or []
+
+    def wait_heartbeat(self, deadline_s=5.0):
+        end = time.monotonic() + deadline_s
+        while time.monotonic() < end:
+            _, msgs = self.recv(end - time.monotonic())
+            for m in msgs:
+                if m.get_type() == "HEARTBEAT":
+                    return m
+        raise AssertionError("no heartbeat from the autopilot")
+
+    def step_bytes(self, t_us, depth_m=5.0):
+        p = P0 + RHO * G * depth_m / 100.0
+        return self.mav.hil_sensor_encode(t_us, 0.0, 0.0, -G, 0.0, 0.0, 0.0, 0.2, 0.0, 0.45,
+                                          p, 0.0, -depth_m, 10.0, 0x1BFF).pack(self.mav)
+
+    def send(self, data):
+        self.sock.sendto(data, self.peer)
+
+    def exchange(self, data, deadline_s=5.0):
+        """Send a step datagram, return (raw, {type: msg}) of the answer."""
+        self.send(data)
+        end = time.monotonic() + deadline_s
+        while time.monotonic() < end:
+            raw, msgs = self.recv(end - time.monotonic())
+            by_type = {m.get_type(): m for m in msgs}
+            if "HIL_ACTUATOR_CONTROLS" in by_type:
+                return raw, by_type
+        raise AssertionError("no answer to the step datagram")
+
+    def close(self):
+        self.sock.close()
+
+
+@pytest.fixture
+def harness():
+    started = []
+
+    def start(mission_text=None, auto_arm=False, **params):
+        sim = FakeSim()
+        store = ParameterStore(DEFAULT_SPECS, {"MAX_RPM": 1500.0, **params})
+        mission = parse_event_text(mission_text, "m.csv", 1500.0) if mission_text else None
+        vehicle = Vehicle(store, mission, auto_arm=auto_arm, log=lambda line: None)
+        link = HilSocket(f"udp:127.0.0.1:{sim.port}")
+        stop = threading.Event()
+        result = {}
+        th = threading.Thread(target=lambda: result.setdefault("rc", run(vehicle, link, stop=stop)),
+                              daemon=True)
+        th.start()
+        started.append((sim, link, stop, th))
+        sim.wait_heartbeat()
+        return sim, vehicle, result
+
+    yield start
+    for sim, link, stop, th in started:
+        stop.set()
+        th.join(5.0)
+        link.close()
+        sim.close()
+
+
+def status(by_type):
+    m = by_type["DEBUG_FLOAT_ARRAY"]
+    return list(m.data)
+
+
+def test_heartbeat_identity_before_first_frame(harness):
+    sim = FakeSim()
+    link = HilSocket(f"udp:127.0.0.1:{sim.port}")
+    vehicle = Vehicle(log=lambda line: None)
+    stop = threading.Event()
+    th = threading.Thread(target=run, args=(vehicle, link), kwargs={"stop": stop}, daemon=True)
+    th.start()
+    try:
+        raw, msgs = sim.recv()
+        hb = [m for m in msgs if m.get_type() == "HEARTBEAT"][0]
+        assert hb.type == mavlink2.MAV_TYPE_SUBMARINE
+        assert hb.autopilot == mavlink2.MAV_AUTOPILOT_GENERIC
+        assert (hb.get_srcSystem(), hb.get_srcComponent()) == (1, 1)
+        assert raw[0] == 0xFD  # MAVLink 2
+    finally:
+        stop.set()
+        th.join(5.0)
+        link.close()
+        sim.close()
+
+
+def test_disarmed_reply_echoes_time_zero_controls_and_duplicate_identical(harness):
+    sim, vehicle, _ = harness()
+    step = sim.step_bytes(300_000)
+    raw1, msgs = sim.exchange(step)
+    ctl = msgs["HIL_ACTUATOR_CONTROLS"]
+    assert ctl.time_usec == 300_000
+    assert list(ctl.controls) == [0.0] * 16
+    assert ctl.mode == mavlink2.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED  # not armed
+    assert ctl.flags == mavlink2.HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
+    dbg = msgs["DEBUG_FLOAT_ARRAY"]
+    name = dbg.name.decode() if isinstance(dbg.name, bytes) else dbg.name
+    assert name.rstrip("\x00") == "AP_STATUS"
+    assert dbg.time_usec == 300_000 and dbg.array_id == 1
+    data = status(msgs)
+    assert len(data) >= AP_STATUS_LEN and data[FIELD_INDEX["armed"]] == 0.0
+    assert abs(data[FIELD_INDEX["est_depth_m"]] - 5.0) < 0.01
+    raw2, _ = sim.exchange(step)
+    assert raw2 == raw1  # idempotent: cached bytes, estimator not run twice
+    assert vehicle.snapshot().time_usec == 300_000
+
+
+def test_armed_mission_nonzero_rpm_and_nose_down(harness):
+    sim, vehicle, _ = harness(MISSION, auto_arm=True)
+    _, msgs = sim.exchange(sim.step_bytes(0, depth_m=5.0))
+    ctl = msgs["HIL_ACTUATOR_CONTROLS"]
+    assert ctl.mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
+    assert abs(ctl.controls[0] - 880.0 / 1500.0) < 1e-6
+    # 20 m too shallow → elevator fins negative (nose down); heading on target → rudders ~0
+    assert ctl.controls[3] < -0.5 and ctl.controls[4] < -0.5
+    assert abs(ctl.controls[1]) < 1e-6 and abs(ctl.controls[2]) < 1e-6
+    data = status(msgs)
+    assert data[FIELD_INDEX["armed"]] == 1.0 and data[FIELD_INDEX["mode"]] == 3.0
+    assert data[FIELD_INDEX["target_depth_m"]] == 25.0
+    assert data[FIELD_INDEX["elevator_cmd_rad"]] < 0.0
+    snap = vehicle.snapshot()
+    assert snap.armed and snap.mission_state == "running" and snap.target_rpm == 880.0
+
+
+def test_control_at_1hz_and_mission_complete_flag(harness):
+    sim, _, _ = harness(MISSION, auto_arm=True)
+    updated, complete = {}, {}
+    for k in range(26):
+        t_us = k * 100_000
+        _, msgs = sim.exchange(sim.step_bytes(t_us))
+        data = status(msgs)
+        updated[k] = data[FIELD_INDEX["control_updated"]]
+        complete[k] = data[48]
+    assert [k for k, v in updated.items() if v == 1.0] == [0, 10, 20]
+    assert all(complete[k] == 0.0 for k in range(20))
+    assert all(complete[k] == 1.0 for k in range(20, 26))
+
+
+def test_stale_and_malformed_datagrams_ignored_server_stays_up(harness):
+    sim, vehicle, _ = harness()
+    sim.exchange(sim.step_bytes(1_000_000))
+    sim.send(sim.step_bytes(500_000))            # older and never answered: stale
+    sim.send(b"\xfd\x09garbage-not-mavlink")     # malformed
+    raw, _ = sim.recv(0.3)
+    assert raw is None
+    _, msgs = sim.exchange(sim.step_bytes(1_100_000))
+    assert msgs["HIL_ACTUATOR_CONTROLS"].time_usec == 1_100_000
+    assert vehicle.bad_datagrams == 1 and vehicle.stale_datagrams == 1
+
+
+def test_gcs_facade_arm_mode_and_params(harness):
+    sim, vehicle, _ = harness()
+    sim.exchange(sim.step_bytes(0, depth_m=8.0))
+    ok, msg = vehicle.set_mode(3)
+    assert not ok and "no mission" in msg
+    assert vehicle.set_mode(42)[0] is False
+    assert vehicle.arm(True) == (True, "armed")
+    assert vehicle.set_mode(2) == (True, "mode ALT_HOLD")
+    vehicle.params.set("CRUISE_RPM", 600.0)
+    _, msgs = sim.exchange(sim.step_bytes(1_000_000, depth_m=8.0))
+    ctl = msgs["HIL_ACTUATOR_CONTROLS"]
+    assert abs(ctl.controls[0] - 600.0 / 1500.0) < 1e-6  # new parameter applied at this step
+    assert status(msgs)[FIELD_INDEX["target_depth_m"]] == pytest.approx(8.0, abs=0.01)
+    assert vehicle.arm(False)[0]
+    _, msgs = sim.exchange(sim.step_bytes(2_000_000, depth_m=8.0))
+    assert list(msgs["HIL_ACTUATOR_CONTROLS"].controls) == [0.0] * 16
+
+
+def test_waypoint_mission_via_facade(harness):
+    sim, vehicle, _ = harness(EST_TRUTH=0.0)
+    sim.exchange(sim.step_bytes(0))
+    from autopilot.app import WaypointItem
+    assert vehicle.start_mission()[0] is False
+    ok, _ = vehicle.load_waypoint_mission([WaypointItem(47.0, -122.0, 10.0)])
+    assert ok
+    ok, msg = vehicle.start_mission()
+    assert not ok and "origin" in msg  # no GPS fix and no --origin
+    assert vehicle.load_waypoint_mission([WaypointItem(47.0, -122.0, -1.0)])[0] is False
+
+
+def test_status_layout_matches_simulator_mirror():
+    ap_status = pytest.importorskip("sitl.hil.ap_status")
+    assert ap_status.AP_STATUS_FIELDS == AP_STATUS_FIELDS
+    assert len(AP_STATUS_FIELDS) == 58 and AP_STATUS_FIELDS[48] == "reserved_48"
+    assert ap_status.MISSION_COMPLETE_INDEX == 48
+
+
+@pytest.mark.parametrize("text", ["tcp:1.2.3.4:5", "udp:localhost", "udp:h:99999", "udp:h:x"])
+def test_bad_hil_address(text):
+    with pytest.raises(HilAddressError):
+        parse_address(text)
+
+
+# ---------------------------------------------------------------- the real process
+
+
+def _spawn(port, *extra):
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    return subprocess.Popen(
+        [sys.executable, "-m", "autopilot", "--hil", f"udp:127.0.0.1:{port}", *extra],
+        stdout=subprocess.PIPE, stderr=subprocess.PIPE, env=env, text=True)
+
+
+def test_process_link_lost_exits_nonzero(tmp_path):
+    mission = tmp_path / "m.csv"
+    mission.write_text(MISSION)
+    sim = FakeSim()
+    proc = _spawn(sim.port, "--mission", str(mission), "--auto-arm", "--max-rpm", "1500",
+                  "--fin-max-deg", "15", "--param", "LINK_TIMEOUT_S=0.5")
+    try:
+        sim.wait_heartbeat(20.0)
+        _, msgs = sim.exchange(sim.step_bytes(0), 10.0)
+        assert msgs["HIL_ACTUATOR_CONTROLS"].controls[0] > 0.5
+        _, err = proc.communicate(timeout=20)
+        assert proc.returncode == 3
+        assert "simulator link lost" in err and "Traceback" not in err
+    finally:
+        proc.kill()
+        proc.wait()
+        sim.close()
+
+
+def test_process_sigint_exits_cleanly():
+    sim = FakeSim()
+    proc = _spawn(sim.port)
+    try:
+        sim.wait_heartbeat(20.0)
+        proc.send_signal(signal.SIGINT)
+        _, err = proc.communicate(timeout=20)
+        assert proc.returncode in (0, 130)
+        assert "Traceback" not in err
+    finally:
+        proc.kill()
+        proc.wait()
+        sim.close()
+
+
+@pytest.mark.parametrize("args,fragment", [
+    (["--max-rpm", "abc"], "argument --max-rpm: 'abc' is not a number"),
+    (["--param", "NOPE=1"], "unknown parameter 'NOPE'"),
+    (["--param", "DEPTH_KP=-1"], "parameter DEPTH_KP: value -1 outside"),
+    (["--mission", "/nonexistent/m.csv"], "/nonexistent/m.csv: file not found"),
+    (["--hil", "udp:nohost"], "expected udp:HOST:PORT"),
+])
+def test_cli_bad_input_one_line(args, fragment):
+    from autopilot.cli import main
+    import contextlib
+    import io
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        rc = main(args)
+    text = err.getvalue()
+    assert rc == 2 and fragment in text and text.count("\n") == 1, text
+
+
+def test_cli_mission_file_error_names_line(tmp_path):
+    from autopilot.cli import main
+    import contextlib
+    import io
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,rpm,heading_deg,depth_m\n0,2000,90,25\n")
+    err = io.StringIO()
+    with contextlib.redirect_stderr(err):
+        rc = main(["--mission", str(bad), "--max-rpm", "1500"])
+    assert rc == 2 and f"{bad}:2: column 'rpm'" in err.getvalue()
