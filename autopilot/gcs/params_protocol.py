@@ -1,7 +1,8 @@
 """MAVLink parameter protocol over a ParameterStore: list (paced), read, set, value. All REAL32.
 
 A PARAM_SET is always answered with PARAM_VALUE to every peer: the new value when accepted, the
-unchanged value when refused, plus a STATUSTEXT with the store's one-line reason.
+unchanged value when refused, plus a STATUSTEXT with the store's one-line reason and a PARAM_ERROR
+(ardupilotmega dialect) to the sender.
 """
 
 from __future__ import annotations
@@ -15,6 +16,8 @@ from autopilot.gcs.codec import Out, Requester, statustext_msgs, text_field
 from autopilot.gcs.interface import SEVERITY_WARNING, ParameterStoreLike
 
 MAV_PARAM_TYPE_REAL32 = 9
+MAV_PARAM_ERROR_DOES_NOT_EXIST = 1
+MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE = 2
 PARAMS_PER_MS = 1.0       # list pacing: 1000 PARAM_VALUE/s at most
 MAX_BURST = 32            # never more than this many in one poll
 
@@ -52,7 +55,7 @@ class ParamServer:
         if kind == "PARAM_REQUEST_READ":
             return self._read(msg, who)
         if kind == "PARAM_SET":
-            return self._set(msg)
+            return self._set(msg, who)
         return []
 
     def _read(self, msg: Any, who: Requester) -> list[Out]:
@@ -66,11 +69,19 @@ class ParamServer:
             return self._warn(f"PARAM_REQUEST_READ: unknown parameter {name!r}", who)
         return [Out(self.value_msg(names.index(name)), who.peer)]
 
-    def _set(self, msg: Any) -> list[Out]:
+    def _error(self, who: Requester, name: str, index: int, code: int) -> list[Out]:
+        """PARAM_ERROR (MAVSDK reports it at once instead of timing out), when the dialect has it."""
+        cls = getattr(self._m, "MAVLink_param_error_message", None)
+        if cls is None:
+            return []
+        return [Out(cls(who.system_id, who.component_id, name.encode("ascii", "replace")[:16], index, code), who.peer)]
+
+    def _set(self, msg: Any, who: Requester) -> list[Out]:
         names = param_names(self._store)
         name = text_field(msg.param_id)
         if name not in names:
-            return self._warn(f"PARAM_SET: unknown parameter {name!r}")
+            return self._warn(f"PARAM_SET: unknown parameter {name!r}") + self._error(
+                who, name, -1, MAV_PARAM_ERROR_DOES_NOT_EXIST)
         index = names.index(name)
         value = float(msg.param_value)
         reason = ""
@@ -86,6 +97,7 @@ class ParamServer:
         out = [Out(self.value_msg(index))]
         if reason:
             out += [Out(t) for t in statustext_msgs(self._m, SEVERITY_WARNING, f"PARAM_SET {reason}")]
+            out += self._error(who, name, index, MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE)
         return out
 
     def _warn(self, text: str, who: Requester | None = None) -> list[Out]:
