@@ -246,6 +246,9 @@ class SitlRunner:
         self._last_valid_rx = self.now_fn()
         if reply.heartbeat:
             self.stats.heartbeats += 1
+        if reply.mavlink1:
+            self._warn("mavlink1", f"MAVLink 1 frame from {dg.source[0]}:{dg.source[1]} accepted "
+                                   f"(the HIL link is MAVLink 2)")
         return reply
 
     def _classify(self, reply: codec.Reply, t_us: int) -> bool:

@@ -137,6 +137,7 @@ class Reply:
     heartbeat: bool
     sysid: int
     compid: int
+    mavlink1: bool = False   # some frame came as MAVLink 1 (accepted; the simulator only sends v2)
 
     @property
     def armed(self) -> bool:
@@ -165,10 +166,11 @@ def _parse(datagram: bytes, mav: mavlink2.MAVLink) -> tuple[list[Any], str]:
         return [], f"truncated MAVLink frame in datagram ({leftover} of {len(datagram)} B left over)"
     if not msgs:
         return [], f"no MAVLink frame in datagram ({len(datagram)} B)"
-    for m in msgs:
-        if m.get_msgbuf()[:1] != bytes([MAVLINK_V2_MARKER]):
-            return [], f"MAVLink 1 frame {m.get_type()} (MAVLink 2 only)"
     return msgs, ""
+
+
+def _is_v1(msg: Any) -> bool:
+    return msg.get_msgbuf()[:1] != bytes([MAVLINK_V2_MARKER])
 
 
 def decode_reply(datagram: bytes, mav: mavlink2.MAVLink) -> tuple[Reply | None, str]:
@@ -176,6 +178,8 @@ def decode_reply(datagram: bytes, mav: mavlink2.MAVLink) -> tuple[Reply | None, 
 
     Returns (Reply, "") for a control answer or a heartbeat-only datagram, (None, reason) for
     anything malformed, foreign (from the simulator's own ids) or without either message.
+    MAVLink 1 frames are accepted (a pymavlink client heart-beats in v1 until it hears v2) and
+    flagged in `Reply.mavlink1`.
     """
     msgs, reason = _parse(datagram, mav)
     if not msgs:
@@ -196,15 +200,17 @@ def decode_reply(datagram: bytes, mav: mavlink2.MAVLink) -> tuple[Reply | None, 
                 status = m
         elif kind == "HEARTBEAT":
             heartbeat = True
+    v1 = any(_is_v1(m) for m in msgs)
     if ctrl is None:
         if heartbeat:
-            return Reply(None, (0.0,) * N_CONTROLS, 0, 0, None, True, *src), ""
+            return Reply(None, (0.0,) * N_CONTROLS, 0, 0, None, True, *src, mavlink1=v1), ""
         return None, f"no HIL_ACTUATOR_CONTROLS in datagram ({', '.join(m.get_type() for m in msgs)})"
     ap = None
     if status is not None and int(status.time_usec) == int(ctrl.time_usec):
         ap = tuple(float(v) for v in list(status.data)[:AP_STATUS_LEN])
     controls = tuple(float(c) for c in ctrl.controls)
-    return Reply(int(ctrl.time_usec), controls, int(ctrl.mode), int(ctrl.flags), ap, heartbeat, *src), ""
+    return Reply(int(ctrl.time_usec), controls, int(ctrl.mode), int(ctrl.flags), ap, heartbeat, *src,
+                 mavlink1=v1), ""
 
 
 def encode_reply(time_usec: int, controls: Sequence[float], mav: mavlink2.MAVLink, *, armed: bool = True,

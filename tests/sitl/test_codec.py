@@ -125,7 +125,16 @@ def test_status_with_other_time_is_not_attached() -> None:
     assert reply is not None and reply.time_usec == 200_000 and reply.ap_status is None
 
 
-@pytest.mark.parametrize("case", ["empty", "garbage", "truncated", "bad_crc", "v1", "own_ids", "sensor_only"])
+def test_mavlink1_heartbeat_is_accepted_and_flagged() -> None:
+    m1 = mavlink1.MAVLink(None, 1, 1)
+    reply, reason = codec.decode_reply(m1.heartbeat_encode(12, 0, 0, 0, 4).pack(m1), codec.make_mav())
+    assert reply is not None and reply.heartbeat and reply.mavlink1, reason
+    v2, _ = codec.decode_reply(codec.encode_autopilot_heartbeat(codec.make_mav(1, 1)), codec.make_mav())
+    assert v2 is not None and not v2.mavlink1
+
+
+@pytest.mark.parametrize("case", ["empty", "garbage", "truncated", "bad_crc", "foreign_msg", "own_ids",
+                                  "sensor_only"])
 def test_malformed_or_foreign_replies_give_none_and_reason(case: str) -> None:
     ap = codec.make_mav(1, 1)
     good = codec.encode_reply(100_000, [0.1, 0.2], ap)
@@ -137,9 +146,8 @@ def test_malformed_or_foreign_replies_give_none_and_reason(case: str) -> None:
         data = good[:-5]
     elif case == "bad_crc":
         data = good[:-1] + bytes([good[-1] ^ 0xFF])
-    elif case == "v1":
-        m1 = mavlink1.MAVLink(None, 1, 1)
-        data = m1.heartbeat_encode(12, 0, 0, 0, 4).pack(m1)
+    elif case == "foreign_msg":
+        data = ap.param_request_list_encode(1, 1).pack(ap)
     elif case == "own_ids":
         data = codec.encode_reply(100_000, [0.1], codec.make_mav())  # sysid 1 compid 51
     else:

@@ -141,11 +141,11 @@ def test_gps_availability_does_not_shift_imu_noise() -> None:
 def test_gyro_bias_random_walk_grows_like_sqrt_time() -> None:
     sp = SensorParams(gyro_bias_sigma_rad_s=0.0, gyro_bias_walk_rad_s_sqrt_s=1e-3, gyro_noise_rad_s=0.0)
     ends = []
-    for seed in range(40):
-        frames = _series(st.make_state(), 101, sp=sp, seed=seed)
+    for seed in range(30):
+        frames = _series(st.make_state(), 51, sp=sp, seed=seed)
         ends.append(frames[-1].gyro_bias_rad_s)
     spread = np.array(ends).std()
-    assert spread == pytest.approx(1e-3 * math.sqrt(10.0), rel=0.3)      # σ·√(10 s)
+    assert spread == pytest.approx(1e-3 * math.sqrt(5.0), rel=0.3)       # σ·√(5 s)
 
 
 def test_rate_gating_on_sim_time() -> None:

@@ -99,3 +99,30 @@ def test_ap_status_layout_equals_the_autopilots() -> None:
     layout = pytest.importorskip("autopilot.status_layout")
     assert tuple(layout.AP_STATUS_FIELDS) == AP_STATUS_FIELDS
     assert getattr(layout, "MISSION_COMPLETE_INDEX", MISSION_COMPLETE_INDEX) == MISSION_COMPLETE_INDEX
+
+
+@pytest.mark.udp
+@pytest.mark.parametrize("sig", ["SIGINT", "SIGTERM"])
+def test_signal_interrupts_the_process_and_closes_the_log(sig: str, tmp_path: Path) -> None:
+    import signal
+    import subprocess
+    import sys
+
+    log = tmp_path / "sig.mcap"
+    proc = subprocess.Popen([sys.executable, "-m", "sitl.simulate", "--hil", f"udp:127.0.0.1:{_free_port()}",
+                             "--log", str(log), "--connect-timeout", "30"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=Path(__file__).resolve().parents[2])
+    try:
+        first = proc.stdout.readline()          # printed once the socket is bound and the log open
+        assert "listening on" in first
+        proc.send_signal(getattr(signal, sig))
+        rc = proc.wait(timeout=20)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+    out, err = proc.communicate()
+    assert rc == 130, err
+    assert "interrupted" in out and "Traceback" not in err
+    assert read_log(log)[1]["sitl.result"]["status"] == "interrupted"
