@@ -16,7 +16,7 @@ import pytest
 from pymavlink import mavutil
 
 from autopilot.gcs import GcsLink
-from tests.gcs.fakes import FakeVehicle
+from .fakes import FakeVehicle
 
 
 class LinkThread:

@@ -10,8 +10,8 @@ import pytest
 from pymavlink import mavutil
 
 from autopilot.gcs import GcsLink
-from tests.gcs.conftest import LinkThread, collect, drain, free_udp_port, recv
-from tests.gcs.fakes import DEFAULT_PARAMS, f32
+from .conftest import LinkThread, collect, drain, free_udp_port, recv
+from .fakes import DEFAULT_PARAMS, f32
 
 pytestmark = pytest.mark.udp
 M = mavutil.mavlink
@@ -344,7 +344,7 @@ def test_statustext_events_and_chunking(served):
 def test_udpout_endpoints_reach_two_listening_clients():
     """Default-style endpoints: the link sends first to fixed addresses; a client that
     disappears does not disturb the other."""
-    from tests.gcs.fakes import FakeVehicle
+    from .fakes import FakeVehicle
     ports = [free_udp_port(), free_udp_port()]
     clients = [mavutil.mavlink_connection(f"udpin:127.0.0.1:{p}", source_system=254 - i, source_component=190,
                                           dialect="ardupilotmega") for i, p in enumerate(ports)]

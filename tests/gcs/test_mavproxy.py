@@ -13,8 +13,8 @@ from pathlib import Path
 import pytest
 
 from autopilot.gcs import GcsLink
-from tests.gcs.conftest import LinkThread, free_udp_port
-from tests.gcs.fakes import DEFAULT_PARAMS, FakeVehicle, f32
+from .conftest import LinkThread, free_udp_port
+from .fakes import DEFAULT_PARAMS, FakeVehicle, f32
 
 pytestmark = pytest.mark.udp
 

@@ -119,3 +119,29 @@ def test_ftp_nak_layout():
     assert len(nak) == 251
     assert struct.unpack_from("<HBBBB", nak) == (0, 3, 129, 1, 4) and nak[12] == 10
     assert len(nak_payload([])) == 251                                   # empty payload: no crash
+
+
+def test_param_server_with_the_autopilots_parameter_store():
+    """The protocol over engineer A's real ParameterStore (names, get, set raising ParamError)."""
+    params = pytest.importorskip("autopilot.params")
+    from autopilot.gcs.codec import Requester
+    from autopilot.gcs.params_protocol import ParamServer
+    store = params.ParameterStore(params.DEFAULT_SPECS)
+    server = ParamServer(store, m)
+    who = Requester(("peer",), 255, 190)
+    name = store.names[0]
+    old = store.get(name)
+    lo, hi = store.spec(name).min, store.spec(name).max
+    out = server.handle(m.MAVLink_param_set_message(1, 1, name.encode(), hi + abs(hi) + 1.0, 9), who, 0.0)
+    kinds = [o.msg.get_type() for o in out]
+    assert kinds[0] == "PARAM_VALUE" and out[0].msg.param_value == old and "PARAM_ERROR" in kinds
+    assert "\n" not in next(o.msg.text for o in out if o.msg.get_type() == "STATUSTEXT")
+    mid = (lo + hi) / 2
+    out = server.handle(m.MAVLink_param_set_message(1, 1, name.encode(), mid, 9), who, 0.0)
+    assert [o.msg.get_type() for o in out] == ["PARAM_VALUE"] and store.get(name) == out[0].msg.param_value
+    sent = server.handle(m.MAVLink_param_request_list_message(1, 1), who, 0.0)
+    for k in range(1, 200):
+        if not server.busy:
+            break
+        sent += server.poll(k * 0.01)                    # 10 ms of wall time per poll
+    assert sorted(o.msg.param_index for o in sent) == list(range(len(store)))
