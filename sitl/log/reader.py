@@ -156,9 +156,11 @@ def scan(path: str | Path, on_message: Any = None) -> Scan:
         result.stop_reason = reason
         result.good_bytes = good
 
+    header_seen = False
     with open(p, "rb", buffering=1 << 20) as f:
         for record, inner in _records(p, f, stop):
             if isinstance(record, Header):
+                header_seen = True
                 result.library, result.profile = record.library, record.profile
             elif isinstance(record, Schema):
                 result.schemas.setdefault(record.id, record)
@@ -181,7 +183,7 @@ def scan(path: str | Path, on_message: Any = None) -> Scan:
                         result.channels.setdefault(r.id, r)
                     elif isinstance(r, Message):
                         _take(result, r, on_message)
-    if result.good_bytes == 0 and not result.channels and not result.metadata:
+    if not header_seen:
         raise LogReadError(f"{p}: not a readable MCAP log ({result.stop_reason or 'no records'})")
     return result
 

@@ -284,6 +284,8 @@ class RunLog:
     ) -> None:
         """Truth state x_k at the start of step k, plus derived quantities; also /tf, and at
         each new simulated second /viz/track and /location."""
+        # Flush before step k's state, so a chunk ends after whole steps (state, forces, ...).
+        self._maybe_flush()
         ns = sim_time_ns(t_s)
         xs = np.asarray(x, dtype=float).reshape(13).tolist()
         msg: dict[str, Any] = {"step": int(step), "t_s": float(t_s)}
@@ -305,7 +307,6 @@ class RunLog:
         self._write("/sim/state", ns, msg, int(step))
         self._log_viz(int(step), ns, msg)
         self._steps_since_flush += 1
-        self._maybe_flush()
 
     def _log_viz(self, step: int, ns: int, msg: dict[str, Any]) -> None:
         p, q = msg["pos_ned_m"], msg["quat_nb"]
@@ -436,6 +437,7 @@ class RunLog:
         res.setdefault("messages", str(sum(self._counts.values())))
         res.setdefault("last_step", str(self._last_step))
         try:
+            self._writer.flush()  # the last chunk before sitl.result: the result follows all data
             self._writer.add_metadata("sitl.result", res)
             self._writer.finish()
             self._stream.flush()

@@ -99,6 +99,7 @@ def run(args: argparse.Namespace) -> int:
     out = args.output or default_output(src)
     r = recover(src, out)
     if r.messages == 0:
+        r.output.unlink(missing_ok=True)
         return error(f"{src}: no complete chunk to recover ({r.stop_reason or 'no messages'})")
     state = "was already finished" if r.was_finished else f"unfinished, {r.bytes_dropped} trailing bytes dropped"
     print(f"recovered {r.messages} messages in {r.chunks} chunks from {src} ({state}) -> {r.output}", file=sys.stdout)

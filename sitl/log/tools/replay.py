@@ -53,6 +53,7 @@ class ReplayStats:
     loops: int = 0
     sim_span_s: float = 0.0
     wall_s: float = 0.0
+    start_wall: float = math.nan     # now_fn() at the first deadline origin
     lateness_s: list[float] = field(default_factory=list)
 
     @property
@@ -240,6 +241,8 @@ def replay(
     while loops is None or stats.loops < loops:
         pacer = clock.Pacer(speed, now_fn, sleep_fn)
         pacer.start(0.0)
+        if stats.loops == 0:
+            stats.start_wall = pacer.deadline(0.0)
         for f in frames:
             if should_stop():
                 break

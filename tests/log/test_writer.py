@@ -1,0 +1,212 @@
+"""RunLog: exact round trip, metadata, attachments, time stamps, determinism, flush, non-finite."""
+
+from __future__ import annotations
+
+import base64
+import io
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from mcap.reader import make_reader
+
+from sitl.log import reader as R
+from sitl.log.writer import RunLog, sim_time_ns
+from tests.log.conftest import H_S, N_STEPS, make_run_log
+
+FORCE_GROUPS = ("hydrostatics", "fins", "propeller", "damping", "coriolis", "contact", "total")
+
+
+def _log(buf: io.BytesIO | Path, **kw) -> RunLog:  # type: ignore[no-untyped-def]
+    return RunLog(buf, metadata={"sitl.run": {"run_id": "t1", "dt_s": "0.1"}}, **kw)
+
+
+def _read(buf: io.BytesIO, tmp_path: Path) -> tuple[list[R.LoggedMessage], R.Scan]:
+    p = tmp_path / "x.mcap"
+    p.write_bytes(buf.getvalue())
+    return R.read_messages(p)
+
+
+def test_floats_round_trip_exactly(tmp_path: Path) -> None:
+    rng = np.random.default_rng(42)
+    buf = io.BytesIO()
+    log = _log(buf)
+    written = []
+    for k in range(30):
+        t = k * H_S
+        x = rng.normal(size=13) * 10.0 ** rng.integers(-300, 300, size=13)
+        accel = rng.normal(size=6)
+        forces = {g: rng.normal(size=6) * 1e5 for g in FORCE_GROUPS}
+        cmd, app = rng.normal(size=5), rng.normal(size=5)
+        log.log_state(k, t, x, accel, rng.normal(size=3), float(x[2]), 47.6 + 1e-9 * k, -122.3, rng.normal(size=3))
+        log.log_forces(k, t, forces)
+        log.log_actuators(k, t, list(rng.uniform(-1, 1, 16)), 129, 1, cmd, app)
+        written.append((k, t, x, accel, forces, cmd, app))
+    log.close({"status": "completed"})
+    msgs, scan = _read(buf, tmp_path)
+    topics = R.by_topic(msgs)
+    assert scan.finished
+    states = {m.data["step"]: m.data for m in topics["/sim/state"]}
+    frcs = {m.data["step"]: m.data for m in topics["/sim/forces"]}
+    acts = {m.data["step"]: m.data for m in topics["/sim/actuators"]}
+    assert len(states) == len(frcs) == len(acts) == 30
+    for k, t, x, accel, forces, cmd, app in written:
+        s = states[k]
+        assert s["t_s"] == t
+        got_x = [s["pos_ned_m"][c] for c in "xyz"] + [s["quat_nb"][c] for c in "wxyz"] + \
+            [s["vel_body_m_s"][c] for c in "uvw"] + [s["omega_body_rad_s"][c] for c in "pqr"]
+        assert got_x == x.tolist()
+        assert [s["accel_body"][c] for c in ("u_dot", "v_dot", "w_dot", "p_dot", "q_dot", "r_dot")] == accel.tolist()
+        for g in FORCE_GROUPS:
+            assert [frcs[k][g][c] for c in "XYZKMN"] == forces[g].tolist()
+        names = ("rpm", "upper_rudder_rad", "lower_rudder_rad", "port_elevator_rad", "starboard_elevator_rad")
+        assert [acts[k]["commanded"][n] for n in names] == cmd.tolist()
+        assert [acts[k]["applied"][n] for n in names] == app.tolist()
+        assert acts[k]["armed"] is True
+
+
+def test_times_sequence_and_step_zero(tmp_path: Path) -> None:
+    path = tmp_path / "run.mcap"
+    make_run_log(path, n_steps=12)
+    with open(path, "rb") as f:
+        reader = make_reader(f)
+        summary = reader.get_summary()
+        assert summary is not None and summary.statistics.message_start_time == 0
+        # log_time 0 (step 0) is a normal time for the mcap 1.6 reader, also as a range bound
+        first = list(reader.iter_messages(topics=["/sim/state"], starting_at=0, ending_before=1))
+        assert [m.sequence for _, _, m in first] == [0]
+        for _, channel, m in reader.iter_messages(topics=["/sim/state", "/sim/forces", "/tf"]):
+            d = json.loads(m.data)
+            step = d["step"] if "step" in d else m.sequence
+            assert m.log_time == sim_time_ns(step * H_S) == round(step * H_S * 1e9)
+            assert m.publish_time == m.log_time
+            assert m.sequence == step
+            if channel.topic == "/tf":
+                ts = d["transforms"][1]["timestamp"]
+                assert ts["sec"] * 10**9 + ts["nsec"] == m.log_time
+
+
+def test_metadata_and_attachments(run_log: Path) -> None:
+    _, scan = R.read_messages(run_log, [])
+    md = scan.metadata
+    assert md["sitl.run"]["seed"] == "7" and json.loads(md["sitl.run"]["dt_s"]) == H_S
+    for key in ("python", "numpy", "scipy", "pymavlink", "mcap", "orjson", "auv-sitl", "git_sha"):
+        assert md["sitl.versions"][key]
+    assert md["sitl.result"]["status"] == "completed"
+    assert int(md["sitl.result"]["messages"]) == scan.messages > 7 * N_STEPS
+    assert md["sitl.log"]["schema_version"] == "1"
+    vehicle = R.attachment(scan, "vehicle.toml")
+    assert vehicle is not None and b"propeller" in vehicle
+    assert [a.media_type for a in scan.attachments] == ["application/toml"]
+
+
+def test_mavlink_frames_split_and_named(tmp_path: Path) -> None:
+    from pymavlink.dialects.v20 import common as m2
+
+    mav = m2.MAVLink(None, srcSystem=1, srcComponent=51)
+    f1 = m2.MAVLink_heartbeat_message(0, 8, 0, 0, 0, 3).pack(mav)
+    f2 = m2.MAVLink_hil_sensor_message(100000, 0, 0, -9.81, 0, 0, 0, 0, 0, 0, 1013, 0, 0, 10, 0x1BFF, 0).pack(mav)
+    buf = io.BytesIO()
+    log = _log(buf)
+    log.log_mavlink(0.1, "tx", "hil", f1 + f2 + b"\x01\x02junk")
+    log.log_mavlink(0.2, "rx", "gcs", f2)
+    with pytest.raises(ValueError):
+        log.log_mavlink(0.2, "up", "hil", f1)
+    log.close({})
+    msgs, _ = _read(buf, tmp_path)
+    tx = [m.data for m in msgs if m.topic == "/mavlink/hil/tx"]
+    assert [d["msgname"] for d in tx] == ["HEARTBEAT", "HIL_SENSOR", "NOT_MAVLINK"]
+    assert [base64.b64decode(d["frame"]) for d in tx] == [f1, f2, b"\x01\x02junk"]
+    assert tx[1]["msgid"] == 107 and tx[1]["sysid"] == 1 and tx[1]["compid"] == 51 and tx[1]["seq"] == f2[4]
+    assert tx[1]["len"] == f2[1] == len(f2) - 12 and tx[1]["version"] == 2
+    rx = [m for m in msgs if m.topic == "/mavlink/gcs/rx"]
+    assert len(rx) == 1 and rx[0].log_time_ns == 200_000_000 and base64.b64decode(rx[0].data["frame"]) == f2
+
+
+def test_same_inputs_give_identical_files(tmp_path: Path) -> None:
+    a, b = io.BytesIO(), io.BytesIO()
+    make_run_log(a, n_steps=15)
+    make_run_log(b, n_steps=15)
+    assert len(a.getvalue()) > 10_000
+    assert a.getvalue() == b.getvalue()
+
+
+def test_non_finite_state_is_not_written_but_reported(tmp_path: Path) -> None:
+    buf = io.BytesIO()
+    log = _log(buf)
+    x = np.zeros(13)
+    x[3] = 1.0
+    log.log_state(0, 0.0, x, np.zeros(6), (0, 0, 0), 0.0, 47.6, -122.3, np.zeros(3))
+    bad = x.copy()
+    bad[7] = math.nan
+    log.log_state(1, 0.1, bad, np.zeros(6), (0, 0, 0), 0.0, 47.6, -122.3, np.zeros(3))
+    log.log_forces(1, 0.1, {g: [math.inf, 0, 0, 0, 0, 0] for g in FORCE_GROUPS})
+    log.log_sensors(1, 0.1, {"dvl": {"vel": [math.nan, 1.0, math.inf]}})
+    log.close({})
+    msgs, _ = _read(buf, tmp_path)
+    topics = R.by_topic(msgs)
+    assert [m.data["step"] for m in topics["/sim/state"]] == [0]
+    assert "/sim/forces" not in topics
+    assert topics["/sim/sensors"][0].data["dvl"]["vel"] == [None, 1.0, None]
+    errors = [m.data for m in topics["/log"] if m.data["level"] == 4]
+    assert any("vel_body_m_s.u" in e["message"] and "step 1" in e["message"] for e in errors)
+    assert any("/sim/forces" in e["message"] for e in errors)
+    warnings = [m.data["message"] for m in topics["/log"] if m.data["level"] == 3]
+    assert any("dvl.vel[2]" in w for w in warnings)
+    assert all(b"NaN" not in m.data.__repr__().encode() for m in msgs)
+
+
+def _complete_chunks(data: bytes, tmp_path: Path) -> tuple[int, int]:
+    p = tmp_path / "partial.mcap"
+    p.write_bytes(data)
+    s = R.scan(p)
+    return s.chunks, s.messages
+
+
+def test_periodic_flush_with_injected_clock(tmp_path: Path) -> None:
+    now = [100.0]
+    buf = io.BytesIO()
+    log = _log(buf, now_fn=lambda: now[0], flush_interval_s=2.0)
+    x = np.zeros(13)
+    x[3] = 1.0
+    for k in range(20):
+        log.log_state(k, k * H_S, x, np.zeros(6), (0, 0, 0), 0.0, 47.6, -122.3, np.zeros(3))
+    assert _complete_chunks(buf.getvalue(), tmp_path) == (0, 0)  # 1.9 s of wall time: nothing closed yet
+    now[0] += 2.01
+    log.log_state(20, 2.0, x, np.zeros(6), (0, 0, 0), 0.0, 47.6, -122.3, np.zeros(3))
+    chunks, messages = _complete_chunks(buf.getvalue(), tmp_path)
+    assert chunks == 1
+    assert messages >= 2 * 20  # every /sim/state and /tf of steps 0..19 is on disk
+    log.close({})
+
+
+def test_flush_every_n_steps_without_clock(tmp_path: Path) -> None:
+    buf = io.BytesIO()
+    log = _log(buf, flush_every_steps=5)
+    x = np.zeros(13)
+    x[3] = 1.0
+    for k in range(23):
+        log.log_state(k, k * H_S, x, np.zeros(6), (0, 0, 0), 0.0, 47.6, -122.3, np.zeros(3))
+    chunks, _ = _complete_chunks(buf.getvalue(), tmp_path)
+    assert chunks == 4  # flushed before steps 5, 10, 15, 20
+    log.close({})
+
+
+def test_close_is_idempotent_and_writing_after_close_fails(tmp_path: Path) -> None:
+    path = tmp_path / "sub" / "run.mcap"
+    log = _log(path)
+    log.log_event(0.0, "info", "hello")
+    log.close({"status": "completed"})
+    log.close({"status": "again"})
+    assert R.is_finished(path)
+    _, scan = R.read_messages(path)
+    assert scan.metadata["sitl.result"]["status"] == "completed"
+    with pytest.raises(RuntimeError):
+        log.log_event(0.1, "info", "late")
+
+
+def test_bad_metadata_rejected() -> None:
+    with pytest.raises(TypeError, match="sitl.run"):
+        RunLog(io.BytesIO(), metadata={"sitl.run": {"dt_s": 0.1}})  # type: ignore[dict-item]
