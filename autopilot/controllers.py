@@ -39,7 +39,7 @@ class ControllerConfig:
     roll_on_deg: float = 1.0
     depth_d_uses_w: bool = False
     pitch_kd: float = 0.0
-    fin_lim_deg: float = 15.0
+    fin_lim_deg: float = 5.0
     fin_max_deg: float = 15.0
     trim_elev_deg: float = 0.0
     trim_rud_deg: float = 0.0

@@ -149,7 +149,9 @@ DEFAULT_SPECS: tuple[ParamSpec, ...] = (
     _S("PITCH_KD", 0.0, 0.0, 100.0, "deg/(deg/s)", "optional pitch damping on elevator (0 = off)"),
     _S("CTRL_RATE_HZ", 1.0, 0.01, 100.0, "Hz", "control rate on simulation time (paper: 1 Hz)"),
     _S("FIN_MAX_DEG", 15.0, 0.1, 90.0, "deg", "vehicle max fin deflection (HIL scaling)"),
-    _S("FIN_LIM_DEG", 15.0, 0.0, 90.0, "deg", "controller output limit per axis"),
+    # 5 deg, not the fins' 15: with the ETV model a saturated 15 deg rudder drives a flat spin
+    # (docs/autopilot.md, "Flying the ETV model").
+    _S("FIN_LIM_DEG", 5.0, 0.0, 90.0, "deg", "controller output limit per axis"),
     _S("MAX_RPM", 1500.0, 1.0, 100000.0, "rpm", "vehicle max propeller rpm (HIL scaling)"),
     _S("TRIM_ELEV_DEG", 0.0, -90.0, 90.0, "deg", "elevator trim (held inside the deadband)"),
     _S("TRIM_RUD_DEG", 0.0, -90.0, 90.0, "deg", "rudder trim (held inside the deadband)"),
@@ -160,7 +162,8 @@ DEFAULT_SPECS: tuple[ParamSpec, ...] = (
     _S("EST_TRUTH", 0.0, 0.0, 1.0, "", "1: use HIL_STATE_QUATERNION truth instead of sensors"),
     _S("AHRS_KP", 0.5, 0.0, 100.0, "1/s", "Mahony proportional gain"),
     _S("AHRS_KI", 0.01, 0.0, 10.0, "1/s^2", "Mahony integral gain (gyro bias)"),
-    _S("MAG_DECL_DEG", 0.0, -180.0, 180.0, "deg", "magnetic declination, east positive"),
+    # default: Seattle (47.6 N, 122.3 W), the simulator's default origin (WMM, +15.5 deg)
+    _S("MAG_DECL_DEG", 15.52, -180.0, 180.0, "deg", "magnetic declination, east positive"),
     _S("SURF_P_HPA", 1013.25, 500.0, 1500.0, "hPa", "surface (atmospheric) pressure"),
     _S("WATER_RHO", 1026.0, 900.0, 1100.0, "kg/m^3", "water density for depth from pressure"),
     _S("GRAVITY", 9.81, 9.0, 10.5, "m/s^2", "gravity for depth from pressure"),

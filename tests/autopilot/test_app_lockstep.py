@@ -89,7 +89,8 @@ def harness():
 
     def start(mission_text=None, auto_arm=False, **params):
         sim = FakeSim()
-        store = ParameterStore(DEFAULT_SPECS, {"MAX_RPM": 1500.0, **params})
+        # the fake field points to true north: no declination
+        store = ParameterStore(DEFAULT_SPECS, {"MAX_RPM": 1500.0, "MAG_DECL_DEG": 0.0, **params})
         mission = parse_event_text(mission_text, "m.csv", 1500.0) if mission_text else None
         vehicle = Vehicle(store, mission, auto_arm=auto_arm, log=lambda line: None)
         link = HilSocket(f"udp:127.0.0.1:{sim.port}")
@@ -163,8 +164,9 @@ def test_armed_mission_nonzero_rpm_and_nose_down(harness):
     ctl = msgs["HIL_ACTUATOR_CONTROLS"]
     assert ctl.mode & mavlink2.MAV_MODE_FLAG_SAFETY_ARMED
     assert abs(ctl.controls[0] - 880.0 / 1500.0) < 1e-6
-    # 20 m too shallow → elevator fins negative (nose down); heading on target → rudders ~0
-    assert ctl.controls[3] < -0.5 and ctl.controls[4] < -0.5
+    # 20 m too shallow → elevator fins at −FIN_LIM_DEG (nose down); heading on target → rudders ~0
+    lim = vehicle.params.get("FIN_LIM_DEG") / vehicle.params.get("FIN_MAX_DEG")
+    assert abs(ctl.controls[3] + lim) < 1e-6 and abs(ctl.controls[4] + lim) < 1e-6
     assert abs(ctl.controls[1]) < 1e-6 and abs(ctl.controls[2]) < 1e-6
     data = status(msgs)
     assert data[FIELD_INDEX["armed"]] == 1.0 and data[FIELD_INDEX["mode"]] == 3.0

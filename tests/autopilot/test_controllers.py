@@ -18,7 +18,8 @@ def meas(depth=10.0, depth_rate=0.0, w=0.0, roll_deg=0.0, yaw_deg=0.0, roll_rate
 
 
 def ctl(**cfg):
-    return ClosedLoopController(ControllerConfig(**cfg))
+    """The law with a wide output limit, so that exact values are not clipped."""
+    return ClosedLoopController(ControllerConfig(**{"fin_lim_deg": 15.0, **cfg}))
 
 
 def test_too_shallow_gives_negative_elevator_exact():
