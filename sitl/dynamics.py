@@ -67,7 +67,7 @@ def evaluate(t: float, x: np.ndarray, u: np.ndarray, params: VehicleParams, env:
         vc_dot_b = -np.array(c) + R.T @ (current.gradient_at(depth) * vel_ned[2])
 
     F_h = forces.hydrostatics(R, depth, params)
-    F_f = forces.fin_forces(nu_r, u[1:5], params, env.rho_kg_m3)
+    F_f = forces.fin_forces(nu_r, u[1:5], params, env.rho_kg_m3, R, depth)
     F_p = forces.propeller(u[0], nu_r[0], params)
     F_d = forces.damping(nu_r, params)
     F_c = forces.coriolis(nu, nu_r, vc_dot_b, params)

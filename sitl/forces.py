@@ -15,7 +15,7 @@ import math
 import numpy as np
 
 from sitl.environment import Environment
-from sitl.params import VehicleParams
+from sitl.params import FIN_TABLE_STEP_RAD, VehicleParams
 
 
 def _cross(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> tuple[float, float, float]:
@@ -34,7 +34,7 @@ def submerged_fraction(depth_m: float, hull_radius_m: float) -> float:
         return 0.0
     R = hull_radius_m
     area = R * R * math.acos((R - h) / R) - (R - h) * math.sqrt(max(2.0 * R * h - h * h, 0.0))
-    return area / (math.pi * R * R)
+    return min(max(area / (math.pi * R * R), 0.0), 1.0)
 
 
 def hydrostatics(R_nb: np.ndarray, depth_m: float, params: VehicleParams) -> np.ndarray:
@@ -57,15 +57,26 @@ def hydrostatics(R_nb: np.ndarray, depth_m: float, params: VehicleParams) -> np.
 # --- 3.2 fins -----------------------------------------------------------------------------------
 
 def _coeffs(alpha: float, params: VehicleParams) -> tuple[float, float]:
-    """Section (C_L, C_D) at angle of attack α: C_L odd, C_D even, held beyond the table."""
+    """Fin (C_L, C_D) at angle of attack α (rad): C_L odd, C_D even, held beyond the table.
+    Looks up the resampled table of :class:`sitl.params.FinAero` (C_L includes the 3-D factor)."""
     aero = params.fin_aero
-    a = abs(alpha)
-    cl = float(np.interp(a, aero.alpha_rad, aero.cl)) * aero.cl_3d_factor
-    cd = float(np.interp(a, aero.alpha_rad, aero.cd))
+    cl_t, cd_t = aero.dense_cl, aero.dense_cd  # type: ignore[attr-defined]
+    x = abs(alpha) / FIN_TABLE_STEP_RAD
+    i = int(x)
+    if i >= len(cl_t) - 1:
+        cl, cd = cl_t[-1], cd_t[-1]
+    else:
+        f = x - i
+        cl = cl_t[i] + f * (cl_t[i + 1] - cl_t[i])
+        cd = cd_t[i] + f * (cd_t[i + 1] - cd_t[i])
     return (cl if alpha >= 0 else -cl), cd
 
 
-def fin_forces(nu_r: np.ndarray, fin_rad: np.ndarray, params: VehicleParams, rho_kg_m3: float) -> np.ndarray:
+FIN_SURFACE_BAND_M = 0.05  # a fin's lift fades from full to zero as its centre of pressure rises through ±5 cm of the surface
+
+
+def fin_forces(nu_r: np.ndarray, fin_rad: np.ndarray, params: VehicleParams, rho_kg_m3: float,
+               R_nb: np.ndarray | None = None, depth_m: float = np.inf) -> np.ndarray:
     """F_F (paper §3.2, Eq. 7-8): lift and drag of each fin at its centre of pressure, summed.
 
     ``fin_rad`` are the four applied deflections (HIL order). Two options per vehicle
@@ -77,6 +88,9 @@ def fin_forces(nu_r: np.ndarray, fin_rad: np.ndarray, params: VehicleParams, rho
     * inflow ``deflection`` (the paper): α = δ, speed = u_r, lift along the fin normal, drag −X.
     * lift_model ``conventional``: L = ½ρV²A·C_L(α); ``paper``: L = ½ρV²A·|sin α|·C_L(α)
       (Eq. 7 as printed; likewise drag, Eq. 8).
+
+    A fin whose centre of pressure is out of the water (given ``R_nb`` and ``depth_m``) makes no
+    force; across a ±5 cm band around the surface its force fades linearly.
     """
     aero = params.fin_aero
     local = aero.inflow == "local"
@@ -104,6 +118,13 @@ def fin_forces(nu_r: np.ndarray, fin_rad: np.ndarray, params: VehicleParams, rho
             sg, cg = 0.0, 1.0
         cl, cd = _coeffs(alpha, params)
         qA = 0.5 * rho_kg_m3 * V2 * fin.area_m2
+        if depth_m < 1.0:  # near the surface: is this fin in the water?
+            fin_depth = depth_m + R_nb[2, 0] * rx + R_nb[2, 1] * ry + R_nb[2, 2] * rz
+            wet = (fin_depth + FIN_SURFACE_BAND_M) / (2.0 * FIN_SURFACE_BAND_M)
+            if wet <= 0.0:
+                continue
+            if wet < 1.0:
+                qA *= wet
         if paper_lift:
             qA *= abs(math.sin(alpha))
         L, D = qA * cl, qA * cd

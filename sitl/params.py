@@ -43,9 +43,18 @@ class FinParams:
     time_constant_s: float
 
 
+FIN_TABLE_STEP_RAD = math.radians(0.05)  # resolution of the resampled fin tables
+
+
 @dataclass(frozen=True)
 class FinAero:
-    """Section coefficients shared by the fins, against angle of attack (odd C_L, even C_D)."""
+    """Section coefficients shared by the fins, against angle of attack (odd C_L, even C_D).
+
+    The file's table is kept as given (``alpha_rad``, ``cl``, ``cd``) and resampled once, through
+    a monotone cubic (PCHIP), onto a uniform 0.05° grid (``dense_cl``, ``dense_cd``, C_L already
+    times ``cl_3d_factor``): the force model then looks coefficients up in O(1) without the
+    slope jumps of straight-line interpolation between the file's nodes, which would cost RK4
+    its fourth order whenever an angle of attack crosses a node."""
 
     lift_model: str                 # "conventional": ½ρV²A·C_L(α); "paper": Eq. 7-8 with |sin α|
     inflow: str                     # "local": α = δ − inflow angle; "deflection": α = δ (paper)
@@ -53,6 +62,18 @@ class FinAero:
     cl: np.ndarray
     cd: np.ndarray
     cl_3d_factor: float
+
+    def __post_init__(self) -> None:
+        from scipy.interpolate import PchipInterpolator
+
+        n = int(math.ceil(self.alpha_rad[-1] / FIN_TABLE_STEP_RAD)) + 1
+        grid = np.minimum(np.arange(n) * FIN_TABLE_STEP_RAD, self.alpha_rad[-1])
+        # mirror about 0 so the fit is odd (C_L) and even (C_D) with a smooth slope at zero
+        a = np.concatenate((-self.alpha_rad[:0:-1], self.alpha_rad))
+        cl = PchipInterpolator(a, np.concatenate((-self.cl[:0:-1], self.cl)))(grid) * self.cl_3d_factor
+        cd = PchipInterpolator(a, np.concatenate((self.cd[:0:-1], self.cd)))(grid)
+        object.__setattr__(self, "dense_cl", tuple(float(v) for v in cl))
+        object.__setattr__(self, "dense_cd", tuple(float(v) for v in cd))
 
 
 @dataclass(frozen=True)

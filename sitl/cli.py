@@ -1,0 +1,57 @@
+"""``auv-sitl``: one command with a subcommand per job.
+
+User mistakes (bad files, flags, values) end in one line on stderr and exit code 2, never a
+traceback; Ctrl-C ends with exit code 130.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+from collections.abc import Sequence
+
+
+def _autopilot(args: argparse.Namespace) -> int:
+    """``auv-sitl autopilot ...`` runs the autopilot process (``python -m autopilot``)."""
+    os.execv(sys.executable, [sys.executable, "-m", "autopilot", *args.autopilot_args])
+    return 0  # not reached
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from sitl import bench, openloop, simulate
+    from sitl.log.tools import export, info, recover
+
+    parser = argparse.ArgumentParser(
+        prog="auv-sitl",
+        description="MAVLink SITL simulator and PID autopilot for torpedo-shaped AUVs (ETV, REMUS 100).",
+    )
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    openloop.add_parser(sub)
+    simulate.add_parser(sub)
+    ap = sub.add_parser("autopilot", help="run the autopilot process (same as python -m autopilot)",
+                        add_help=False)
+    ap.add_argument("autopilot_args", nargs=argparse.REMAINDER)
+    ap.set_defaults(func=_autopilot)
+    bench.add_parser(sub)
+    for tool in (info, recover, export):
+        tool.add_parser(sub)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except KeyboardInterrupt:
+        print("auv-sitl: interrupted", file=sys.stderr)
+        return 130
+    except (ValueError, OSError) as e:  # user mistakes: files, flags, values (one line, no traceback)
+        msg = str(e).splitlines()[0] if str(e) else type(e).__name__
+        print(f"auv-sitl {args.command}: error: {msg}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
