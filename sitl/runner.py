@@ -126,7 +126,7 @@ class RunResult:
     t_end_s: float                   # sim time of the final state
     final_state: np.ndarray
     stats: LinkStats
-    log_path: str | None = None
+    wall_s: float = 0.0              # wall time from step 0 to the end (connect wait excluded)
 
     @property
     def exit_code(self) -> int:
@@ -315,10 +315,12 @@ class SitlRunner:
         while True:
             self._check_stop()
             remaining = pacer.remaining_s(t_next)
-            if remaining <= 0.0:
-                break
-            reply = self._receive(remaining)
-            if reply is None or reply.time_usec is None:
+            reply = self._receive(remaining)  # when late (remaining 0): drain what has arrived
+            if reply is None:
+                if remaining <= 0.0:
+                    break
+                continue
+            if reply.time_usec is None:
                 continue
             if reply.time_usec > t_us:
                 self.stats.future += 1
@@ -364,11 +366,13 @@ class SitlRunner:
         k = 0
         final_logged = False
         crashed = ""
+        wall_start: float | None = None
         status, reason = ExitStatus.DURATION_REACHED, f"duration {cfg.duration_s:g} s reached"
         errstate = np.errstate(over="ignore", invalid="ignore", divide="ignore")  # checked explicitly
         errstate.__enter__()
         try:
             self._await_peer()
+            wall_start = self.now_fn()
             if pacer is not None:
                 pacer.start(0.0)
                 self._last_valid_rx = self.now_fn()
@@ -453,7 +457,8 @@ class SitlRunner:
                     reason = crashed
                 self.log.log_event(self._t_s, "info" if status.ok and not crashed else "error",
                                    f"{status.value}: {reason}")
-                result = RunResult(status, reason, k, k * h, x, self.stats)
+                wall_s = 0.0 if wall_start is None else self.now_fn() - wall_start
+                result = RunResult(status, reason, k, k * h, x, self.stats, wall_s)
                 meta = self.result_metadata(result)
                 if crashed:
                     meta["status"] = "error"
@@ -476,6 +481,7 @@ class SitlRunner:
 
     def result_metadata(self, result: RunResult) -> dict[str, str]:
         out = {"status": result.status.value, "reason": result.reason, "exit_code": str(result.exit_code),
-               "steps": str(result.steps), "t_end_s": json.dumps(result.t_end_s)}
+               "steps": str(result.steps), "t_end_s": json.dumps(result.t_end_s),
+               "wall_time_s": f"{result.wall_s:.3f}"}
         out.update({f"link_{k}": str(v) for k, v in result.stats.to_dict().items()})
         return out

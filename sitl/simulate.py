@@ -194,11 +194,13 @@ def _install_signals(flag: threading.Event) -> Callable[[], None]:
     return restore
 
 
-def _summary(result: RunResult, wall_s: float, log_path: Path | None) -> str:
+def _summary(result: RunResult, log_path: Path | None) -> str:
     s = result.stats
+    wall_s = result.wall_s
     speed = result.t_end_s / wall_s if wall_s > 0 else float("inf")
     return (f"{result.status.value}: {result.reason}\n"
-            f"  {result.steps} steps, t = {result.t_end_s:.3f} s sim in {wall_s:.2f} s wall (×{speed:.1f}); "
+            f"  {result.steps} steps, t = {result.t_end_s:.3f} s sim in {wall_s:.2f} s wall from step 0 "
+            f"(×{speed:.1f}); "
             f"depth {st.depth_m(result.final_state):.2f} m\n"
             f"  link: {s.tx} tx, {s.rx} rx, {s.resends} resends, {s.stale} stale, {s.future} future, "
             f"{s.malformed} malformed\n"
@@ -246,20 +248,19 @@ def run(args: argparse.Namespace) -> int:
                          flush_interval_s=2.0)
         except (OSError, ValueError) as exc:
             return fail(str(exc))
-        if not args.quiet:
-            mode = "lockstep" if config.mode is Mode.LOCKSTEP else f"real time ×{config.speed:g}"
-            print(f"{PROG}: {params.name}, dt {config.dt_s:g} s, {mode}, listening on udp:{host}:{port}, "
-                  f"log {log_path}", flush=True)
         stop_flag = threading.Event()
-        restore = _install_signals(stop_flag)
-        wall0 = clock.monotonic()
+        restore = _install_signals(stop_flag)  # before the banner: a signal after it must be seen
         try:
+            if not args.quiet:
+                mode = "lockstep" if config.mode is Mode.LOCKSTEP else f"real time ×{config.speed:g}"
+                print(f"{PROG}: {params.name}, dt {config.dt_s:g} s, {mode}, listening on udp:{host}:{port}, "
+                      f"log {log_path}", flush=True)
             result = SitlRunner(params, env, sensor_params, config, transport, log, x0=x0,
                                 stop=stop_flag.is_set).run()
         finally:
             restore()
         if not args.quiet:
-            print(_summary(result, clock.monotonic() - wall0, log_path), flush=True)
+            print(_summary(result, log_path), flush=True)
         elif not result.status.ok:
             print(f"{PROG}: {result.status.value}: {result.reason}", file=sys.stderr)
         return result.exit_code

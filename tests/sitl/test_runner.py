@@ -187,3 +187,11 @@ def test_realtime_mode_never_waits_for_a_silent_autopilot(tmp_path: Path, etv) -
     assert r.status is ExitStatus.AUTOPILOT_LOST and "real-time" in r.reason
     assert 40 <= r.steps <= 90                     # 0.3 s wall at ×20 = 6 s sim ≈ 60 steps: never stalled
     assert r.stats.resends == 0
+
+
+def test_realtime_mode_slower_than_requested_still_reads_replies(tmp_path: Path, etv) -> None:
+    # ×10000 cannot be kept up with: every step is late, yet replies are drained and applied
+    run = run_sim(tmp_path, etv, steps=60, mode=Mode.REALTIME, speed=10000.0, link_timeout_s=2.0)
+    assert run.result.status is ExitStatus.DURATION_REACHED
+    act = read_log(run.log_path)[0]["/sim/actuators"]
+    assert sum(a["controls"] is not None for a in act) >= 30
