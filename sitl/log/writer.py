@@ -106,28 +106,55 @@ def _nonfinite_paths(obj: Any, prefix: str = "") -> list[str]:
     return bad
 
 
-def _plain(value: Any, path: str, infinite: list[str]) -> Any:
-    """JSON-ready copy of a sensor / status value: numpy -> Python, NaN -> None (documented),
-    ±inf -> None with its path appended to `infinite`."""
-    if isinstance(value, np.ndarray):
-        value = value.tolist()
-    elif isinstance(value, np.generic):
-        value = value.item()
-    if isinstance(value, bool) or value is None or isinstance(value, (int, str)):
-        return value
-    if isinstance(value, float):
-        if math.isfinite(value):
+def _all_finite(values: list[float]) -> bool:
+    return all(map(math.isfinite, values))
+
+
+def _plain(value: Any, bad: list[bool]) -> Any:
+    """JSON-ready copy of a sensor / status value: numpy -> Python, non-finite -> None (NaN is
+    documented as null); sets `bad[0]` when a value was ±inf, so the caller can name it."""
+    t = type(value)
+    if t is float:
+        if value - value == 0.0:  # finite
             return value
-        if not math.isnan(value):
-            infinite.append(path)
+        if value == value:  # ±inf
+            bad[0] = True
         return None
+    if t is int or t is str or t is bool or value is None:
+        return value
+    if t is np.ndarray:
+        return _plain(value.tolist(), bad)
+    if isinstance(value, np.generic):
+        return _plain(value.item(), bad)
     if isinstance(value, Mapping):
-        return {str(k): _plain(v, f"{path}.{k}", infinite) for k, v in value.items()}
+        return {str(k): _plain(v, bad) for k, v in value.items()}
     if isinstance(value, (list, tuple)):
-        return [_plain(v, f"{path}[{i}]", infinite) for i, v in enumerate(value)]
+        return [_plain(v, bad) for v in value]
+    if isinstance(value, float):
+        return _plain(float(value), bad)
+    if isinstance(value, int):
+        return int(value)
     if isinstance(value, (bytes, bytearray)):
         return base64.b64encode(bytes(value)).decode("ascii")
-    raise TypeError(f"{path}: cannot log a value of type {type(value).__name__}")
+    raise TypeError(f"cannot log a value of type {type(value).__name__}")
+
+
+def _infinite_paths(obj: Any, prefix: str = "") -> list[str]:
+    """Dotted paths of ±inf values (slow; only after `_plain` flagged one)."""
+    if isinstance(obj, np.ndarray):
+        obj = obj.tolist()
+    elif isinstance(obj, np.generic):
+        obj = obj.item()
+    if isinstance(obj, float):
+        return [prefix] if math.isinf(obj) else []
+    out: list[str] = []
+    if isinstance(obj, Mapping):
+        for k, v in obj.items():
+            out.extend(_infinite_paths(v, f"{prefix}.{k}" if prefix else str(k)))
+    elif isinstance(obj, (list, tuple)):
+        for i, v in enumerate(obj):
+            out.extend(_infinite_paths(v, f"{prefix}[{i}]"))
+    return out
 
 
 def _groups(forces: Any) -> dict[str, Sequence[float]]:
@@ -299,9 +326,11 @@ class RunLog:
         msg["depth_m"] = float(depth_m)
         msg["lat_deg"] = float(lat_deg)
         msg["lon_deg"] = float(lon_deg)
-        bad = _nonfinite_paths(msg)
         self._last_step = int(step)
-        if bad:
+        flat = [*xs, *msg["euler_rad"].values(), *msg["vel_ned_m_s"].values(), *msg["accel_body"].values(),
+                msg["depth_m"], msg["lat_deg"], msg["lon_deg"], float(t_s)]
+        if not _all_finite(flat):
+            bad = _nonfinite_paths(msg)
             self._error(t_s, f"non-finite /sim/state at step {step} not logged: {', '.join(bad)}")
             return
         self._write("/sim/state", ns, msg, int(step))
@@ -345,10 +374,12 @@ class RunLog:
     def log_forces(self, step: int, t_s: float, forces: Any) -> None:
         """The seven force groups (body FRD wrenches) of step k."""
         msg: dict[str, Any] = {"step": int(step), "t_s": float(t_s)}
+        ok = True
         for g, values in _groups(forces).items():
             msg[g] = _vec(S.WRENCH, values)
-        bad = _nonfinite_paths(msg)
-        if bad:
+            ok = ok and _all_finite(values)
+        if not ok:
+            bad = _nonfinite_paths(msg)
             self._error(t_s, f"non-finite /sim/forces at step {step} not logged: {', '.join(bad)}")
             return
         self._write("/sim/forces", sim_time_ns(t_s), msg, int(step))
@@ -368,8 +399,8 @@ class RunLog:
             "commanded": _vec(S.ACTUATORS, np.asarray(commanded, dtype=float).reshape(5).tolist()),
             "applied": _vec(S.ACTUATORS, np.asarray(applied, dtype=float).reshape(5).tolist()),
         }
-        bad = _nonfinite_paths(msg)
-        if bad:
+        if not _all_finite([*msg["commanded"].values(), *msg["applied"].values()]):
+            bad = _nonfinite_paths(msg)
             self._error(t_s, f"non-finite /sim/actuators at step {step} not logged: {', '.join(bad)}")
             return
         self._write("/sim/actuators", sim_time_ns(t_s), msg, int(step))
@@ -383,12 +414,12 @@ class RunLog:
         self._log_plain("/autopilot/status", step, t_s, fields)
 
     def _log_plain(self, topic: str, step: int, t_s: float, values: Mapping[str, Any]) -> None:
-        infinite: list[str] = []
-        body = {str(k): _plain(v, str(k), infinite) for k, v in values.items()}
-        body.pop("step", None)
-        body.pop("t_s", None)
-        for path in infinite:
-            self._warn_once(f"{topic}:{path}", t_s, f"infinite value in {topic} field {path} at step {step} logged as null")
+        flag = [False]
+        body = {str(k): _plain(v, flag) for k, v in values.items() if k not in ("step", "t_s")}
+        if flag[0]:
+            for path in _infinite_paths(values):
+                self._warn_once(f"{topic}:{path}", t_s,
+                                f"infinite value in {topic} field {path} at step {step} logged as null")
         self._write(topic, sim_time_ns(t_s), {"step": int(step), "t_s": float(t_s), **body}, int(step))
 
     def log_mavlink(self, t_s: float, direction: str, link: str, datagram: bytes) -> None:
