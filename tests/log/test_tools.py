@@ -8,11 +8,10 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from mcap.reader import make_reader
-from mcap.records import Chunk
-from mcap.stream_reader import breakup_chunk
 from mcap.data_stream import ReadDataStream
-from mcap.records import Message
+from mcap.reader import make_reader
+from mcap.records import Chunk, Message
+from mcap.stream_reader import breakup_chunk
 
 from sitl.log import reader as R
 from sitl.log.tools import export, info, plot, recover, replay, resim

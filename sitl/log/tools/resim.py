@@ -24,7 +24,7 @@ import numpy as np
 
 from sitl.log import reader as R
 from sitl.log import schemas as S
-from sitl.log.tools._common import EXIT_ERROR, EXIT_FAIL, EXIT_OK, error, guarded, standalone_main
+from sitl.log.tools._common import EXIT_FAIL, EXIT_OK, error, guarded, standalone_main
 from sitl.log.writer import versions_metadata
 
 STATE_FIELDS: tuple[str, ...] = tuple(f"{name}.{k}" for name, keys in S.STATE_LAYOUT for k in keys)
@@ -248,5 +248,3 @@ def main(argv: list[str] | None = None) -> int:
 
 if __name__ == "__main__":
     raise SystemExit(main())
-
-__all__ = ["EXIT_ERROR", "Divergence", "ResimResult", "load_record", "resimulate"]
