@@ -121,10 +121,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         return EXIT_SIGINT
     if args.list_params:
-        for name in params.names:
-            s = params.spec(name)
-            print(f"{name:16s} {params.get(name):<12g} [{s.min:g}, {s.max:g}] {s.unit:12s} "
-                  f"{s.description}")
+        try:
+            for name in params.names:
+                s = params.spec(name)
+                print(f"{name:16s} {params.get(name):<12g} [{s.min:g}, {s.max:g}] {s.unit:12s} "
+                      f"{s.description}")
+            sys.stdout.flush()
+        except BrokenPipeError:
+            sys.stdout = None  # type: ignore[assignment]  # reader went away (| head)
         return 0
     try:
         link = HilSocket(args.hil)
