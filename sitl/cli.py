@@ -20,7 +20,8 @@ def _autopilot(args: argparse.Namespace) -> int:
 
 def build_parser() -> argparse.ArgumentParser:
     from sitl import bench, openloop, simulate
-    from sitl.log.tools import export, info, recover
+    from sitl.log.tools import bench as logbench
+    from sitl.log.tools import export, info, plot, recover, replay, resim
 
     parser = argparse.ArgumentParser(
         prog="auv-sitl",
@@ -34,7 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("autopilot_args", nargs=argparse.REMAINDER)
     ap.set_defaults(func=_autopilot)
     bench.add_parser(sub)
-    for tool in (info, recover, export):
+    for tool in (info, recover, export, plot, replay, resim, logbench):
         tool.add_parser(sub)
     return parser
 
