@@ -19,7 +19,7 @@ def _autopilot(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    from sitl import bench, openloop, simulate
+    from sitl import bench, launcher, openloop, simulate
     from sitl.log.tools import bench as logbench
     from sitl.log.tools import export, info, plot, recover, replay, resim
 
@@ -28,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="MAVLink SITL simulator and PID autopilot for torpedo-shaped AUVs (ETV, REMUS 100).",
     )
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    launcher.add_parser(sub)
     openloop.add_parser(sub)
     simulate.add_parser(sub)
     ap = sub.add_parser("autopilot", help="run the autopilot process (same as python -m autopilot)",

@@ -221,6 +221,11 @@ class SitlRunner:
             self.log.log_event(self._t_s, level, text + suffix)
             self.warn_fn(text + suffix)
 
+    @property
+    def sim_time_s(self) -> float:
+        """Simulation time of the step in progress, s (for progress reports)."""
+        return self._t_s
+
     def _check_stop(self) -> None:
         if self.stop():
             raise _Stop(ExitStatus.INTERRUPTED, f"interrupted at t={self._t_s:.3f} s")

@@ -114,6 +114,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--allow-seafloor-contact", action="store_true",
                    help="keep running when the hull touches the seafloor (default: stop)")
     p.add_argument("--quiet", action="store_true", help="no summary on stdout")
+    p.add_argument("--progress", action="store_true",
+                   help="print 'progress T' (sim seconds) on stdout about twice a wall second (for launchers)")
 
 
 def add_parser(subparsers: Any) -> argparse.ArgumentParser:
@@ -255,8 +257,20 @@ def run(args: argparse.Namespace) -> int:
                 mode = "lockstep" if config.mode is Mode.LOCKSTEP else f"real time ×{config.speed:g}"
                 print(f"{PROG}: {params.name}, dt {config.dt_s:g} s, {mode}, listening on udp:{host}:{port}, "
                       f"log {log_path}", flush=True)
-            result = SitlRunner(params, env, sensor_params, config, transport, log, x0=x0,
-                                stop=stop_flag.is_set).run()
+            stop = stop_flag.is_set
+            runner_box: list[SitlRunner] = []
+            if args.progress:
+                next_report = [clock.monotonic()]
+
+                def stop() -> bool:
+                    now = clock.monotonic()
+                    if now >= next_report[0] and runner_box:
+                        next_report[0] = now + 0.5
+                        print(f"progress {runner_box[0].sim_time_s:.1f}", flush=True)
+                    return stop_flag.is_set()
+            runner = SitlRunner(params, env, sensor_params, config, transport, log, x0=x0, stop=stop)
+            runner_box.append(runner)
+            result = runner.run()
         finally:
             restore()
         if not args.quiet:

@@ -1,0 +1,340 @@
+"""``auv-sitl run MISSION``: fly a mission end to end — simulator and autopilot as two processes.
+
+The launcher validates the mission and the flags (one-line errors), starts ``python -m sitl``
+(the simulator, HIL server) and ``python -m autopilot`` (the vehicle's software) on a free
+loopback port, shows progress, waits for the simulator to finish, stops the autopilot, reads the
+run's MCAP log and prints the mission report (``sitl/mission_report.py``). Exit codes:
+
+====  ==========================================================================
+0     the mission completed and every check passed
+1     the mission ran but a check failed
+2     bad input (mission file, vehicle file, flag): nothing was flown
+3-5   the simulator stopped early: 3 autopilot lost, 4 non-finite state, 5 seafloor
+130   interrupted (Ctrl-C): both processes stopped, the log closed and readable
+====  ==========================================================================
+
+This is the one module that knows both processes: it reads the mission file with the
+autopilot's parser (to reject a bad file before anything starts), but it shares nothing with
+either process at run time except command lines and the log.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import socket
+import subprocess
+import sys
+import threading
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from sitl import clock
+from sitl.mission_report import MissionReport, analyse, format_report, merge_checks, trace_from_log
+from sitl.params import load_vehicle
+
+EXIT_CHECK_FAILED = 1
+EXIT_USAGE = 2
+EXIT_INTERRUPTED = 130
+PROGRESS_PREFIX = "progress "
+
+
+@dataclass
+class RunOutcome:
+    """What ``run_mission`` returns (also the pytest plugin's result)."""
+
+    exit_code: int
+    status: str                      # the simulator's exit status (completed, duration_reached, ...)
+    reason: str
+    log_path: Path
+    sim_time_s: float
+    wall_time_s: float
+    report: MissionReport | None
+
+    @property
+    def passed(self) -> bool:
+        return self.exit_code == 0
+
+    @property
+    def real_time_factor(self) -> float:
+        return self.sim_time_s / self.wall_time_s if self.wall_time_s > 0 else math.inf
+
+    def summary(self) -> str:
+        """The report as ``auv-sitl run`` prints it (for assertion messages)."""
+        head = (f"{self.status}: {self.reason}\n{self.sim_time_s:.1f} s simulated in {self.wall_time_s:.1f} s wall"
+                f" (×{self.real_time_factor:.1f}); log {self.log_path}")
+        return head + ("\n" + format_report(self.report) if self.report is not None else "")
+
+
+def free_udp_port(host: str = "127.0.0.1") -> int:
+    """A UDP port that is free on ``host`` right now."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind((host, 0))
+        return int(s.getsockname()[1])
+
+
+def load_mission(path: str, max_rpm: float, fin_max_deg: float) -> tuple[str, float | None, dict[str, float]]:
+    """(kind, duration_s, checks) of a mission file; raises ValueError with a one-line message."""
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"{path}: no such mission file")
+    if p.suffix.lower() == ".plan":
+        from autopilot.gcs.plan import load_plan
+
+        load_plan(p)
+        return "plan", None, {}
+    from autopilot.events import load_event_file
+
+    m = load_event_file(p, max_rpm=max_rpm, fin_max_deg=fin_max_deg)
+    return m.kind, m.duration_s, dict(m.checks)
+
+
+def parse_key_values(items: list[str], flag: str) -> dict[str, float]:
+    out: dict[str, float] = {}
+    for item in items:
+        key, sep, value = item.partition("=")
+        try:
+            if not sep:
+                raise ValueError
+            out[key.strip()] = float(value)
+        except ValueError:
+            raise ValueError(f"{flag} '{item}': expected KEY=NUMBER") from None
+    return out
+
+
+def _sim_command(a: argparse.Namespace, hil: str, duration_s: float, log_path: Path) -> list[str]:
+    cmd = [sys.executable, "-m", "sitl", "--vehicle", a.vehicle, "--hil", hil, "--dt", repr(a.dt),
+           "--duration", repr(duration_s), "--log", str(log_path), "--seed", str(a.seed), "--noise", a.noise,
+           "--progress"]
+    if a.speed is not None:
+        cmd += ["--speed", repr(a.speed)]
+    for flag in ("start_ned", "start_euler_deg", "current_ned", "origin"):
+        v = getattr(a, flag)
+        if v is not None:
+            cmd += [f"--{flag.replace('_', '-')}", v]
+    if a.seafloor_m is not None:
+        cmd += ["--seafloor-m", repr(a.seafloor_m)]
+    return cmd
+
+
+def _autopilot_command(a: argparse.Namespace, hil: str, params: Any) -> list[str]:
+    fin_max_deg = math.degrees(min(f.max_deflection_rad for f in params.fins))
+    cmd = [sys.executable, "-m", "autopilot", "--hil", hil, "--mission", a.mission, "--auto-arm",
+           "--max-rpm", repr(params.propeller.max_rpm), "--fin-max-deg", repr(fin_max_deg)]
+    if a.truth:
+        cmd.append("--truth")
+    if a.duration is not None:
+        cmd += ["--duration", repr(a.duration)]
+    for p in a.param:
+        cmd += ["--param", p]
+    for g in a.gcs:
+        cmd += ["--gcs", g]
+    return cmd
+
+
+class _Progress:
+    """A tqdm bar on simulated seconds, fed by the simulator's ``progress T`` lines."""
+
+    def __init__(self, total_s: float, enabled: bool) -> None:
+        self.enabled = enabled
+        self.bar = None
+        if enabled:
+            from tqdm import tqdm
+
+            self.bar = tqdm(total=round(total_s), unit="sim s", dynamic_ncols=True, leave=False, file=sys.stderr)
+        self.t_s = 0.0
+        self.lines: list[str] = []
+
+    def feed(self, stream) -> None:
+        for line in stream:
+            if line.startswith(PROGRESS_PREFIX):
+                try:
+                    t = float(line[len(PROGRESS_PREFIX):])
+                except ValueError:
+                    continue
+                if self.bar is not None:
+                    self.bar.update(max(0, round(t) - self.bar.n))
+                self.t_s = t
+            else:
+                self.lines.append(line.rstrip("\n"))
+
+    def close(self) -> None:
+        if self.bar is not None:
+            self.bar.close()
+
+
+def run_mission(a: argparse.Namespace) -> RunOutcome:
+    """Fly ``a.mission``; returns the outcome (raises ValueError for bad input)."""
+    params = load_vehicle(a.vehicle)
+    fin_max_deg = math.degrees(min(f.max_deflection_rad for f in params.fins))
+    kind, file_duration, file_checks = load_mission(a.mission, params.propeller.max_rpm, fin_max_deg)
+    checks = merge_checks(file_checks, parse_key_values(a.check, "--check"))
+    parse_key_values(a.param, "--param")  # syntax only; the autopilot validates names and ranges
+    duration = a.duration if a.duration is not None else file_duration
+    if duration is None:
+        duration = a.max_duration
+    if not (math.isfinite(duration) and duration > 0):
+        raise ValueError(f"--duration {duration:g}: must be > 0 s")
+    if a.speed is not None and not (math.isfinite(a.speed) and a.speed > 0):
+        raise ValueError(f"--speed {a.speed:g}: must be a positive factor")
+
+    log_path = Path(a.log) if a.log else Path("logs") / f"{clock.utc_timestamp()}_{Path(a.mission).stem}_{params.name}.mcap"
+    log_path.parent.mkdir(parents=True, exist_ok=True)
+    hil = a.hil or f"udp:127.0.0.1:{free_udp_port()}"
+    # the simulator's own limit is a guard: the autopilot ends the run when the mission is complete
+    sim_duration = duration + 10.0 if kind != "plan" else duration
+
+    env = dict(os.environ, PYTHONUNBUFFERED="1")
+    t0 = clock.monotonic()
+    sim = subprocess.Popen(_sim_command(a, hil, sim_duration, log_path), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                           text=True, env=env)
+    ap = subprocess.Popen(_autopilot_command(a, hil, params), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+                          text=True, env=env)
+    progress = _Progress(sim_duration, enabled=not a.no_progress and sys.stderr.isatty())
+    ap_lines: list[str] = []
+    sim_err: list[str] = []
+    readers = [threading.Thread(target=progress.feed, args=(sim.stdout,), daemon=True),
+               threading.Thread(target=lambda: sim_err.extend(sim.stderr), daemon=True),
+               threading.Thread(target=lambda: ap_lines.extend(ap.stdout), daemon=True)]
+    for r in readers:
+        r.start()
+    interrupted = False
+    try:
+        while True:
+            try:
+                sim_rc = sim.wait(timeout=0.2)
+                break
+            except subprocess.TimeoutExpired:
+                if ap.poll() is not None and ap.returncode not in (0,):
+                    # the autopilot died first: the simulator will report it lost within seconds
+                    pass
+    except KeyboardInterrupt:
+        interrupted = True
+        for proc in (sim, ap):
+            if proc.poll() is None:
+                proc.send_signal(signal.SIGINT)
+        try:
+            sim_rc = sim.wait(timeout=15)
+        except subprocess.TimeoutExpired:
+            sim.kill()
+            sim_rc = sim.wait()
+    finally:
+        if ap.poll() is None:
+            ap.send_signal(signal.SIGTERM)
+        try:
+            ap.wait(timeout=5)
+        except subprocess.TimeoutExpired:
+            ap.kill()
+            ap.wait()
+        for r in readers:
+            r.join(timeout=2)
+        progress.close()
+    wall = clock.monotonic() - t0
+
+    if interrupted:
+        return RunOutcome(EXIT_INTERRUPTED, "interrupted", "stopped by Ctrl-C", log_path, progress.t_s, wall, None)
+    if sim_rc == EXIT_USAGE or not log_path.exists():
+        detail = next((l for l in reversed(sim_err) if l.strip()), "") or next((l for l in reversed(ap_lines) if "error" in l), "")
+        raise ValueError(detail.strip() or f"the simulator exited with code {sim_rc}")
+
+    from sitl.log.reader import read_messages
+
+    _, scan = read_messages(log_path, [])
+    result = scan.metadata.get("sitl.result", {})
+    status = result.get("status", "unknown")
+    reason = result.get("reason", "")
+    sim_time = float(result.get("t_end_s", result.get("sim_time_s", progress.t_s)) or progress.t_s)
+    report = None
+    try:
+        report = analyse(trace_from_log(log_path), checks, completed=(status == "completed"))
+        sim_time = float(report_time(log_path, report, sim_time))
+    except ValueError as e:
+        reason = f"{reason}; {e}" if reason else str(e)
+    if sim_rc not in (0,):
+        code = sim_rc
+    elif report is None or not report.passed:
+        code = EXIT_CHECK_FAILED
+    else:
+        code = 0
+    if a.verbose:
+        for line in ap_lines:
+            print(f"autopilot | {line.rstrip()}", file=sys.stderr)
+    return RunOutcome(code, status, reason, log_path, sim_time, wall, report)
+
+
+def report_time(log_path: Path, report: MissionReport, fallback: float) -> float:
+    ends = [g.t_end_s for g in report.legs]
+    return max(ends + [fallback])
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("mission", help="mission: an event file (paper Table 1/2 CSV) or a QGroundControl .plan")
+    p.add_argument("--vehicle", default="etv", help="shipped vehicle name or vehicle TOML path (default etv)")
+    p.add_argument("--duration", type=float, help="mission length, s (default: the file's duration_s)")
+    p.add_argument("--max-duration", type=float, default=3600.0,
+                   help="time limit for missions without a duration (.plan), s (default 3600)")
+    mode = p.add_mutually_exclusive_group()
+    mode.add_argument("--realtime", dest="speed", action="store_const", const=1.0,
+                      help="pace the simulation to the wall clock (watch it with a ground station)")
+    mode.add_argument("--speed", type=float, help="pace at N × real time (default: lockstep, as fast as possible)")
+    p.add_argument("--dt", type=float, default=0.1, help="physics step, s (default 0.1)")
+    p.add_argument("--truth", action="store_true", help="the autopilot uses the simulator's truth instead of its estimator")
+    p.add_argument("--seed", type=int, default=0, help="sensor noise seed (default 0)")
+    p.add_argument("--noise", choices=("on", "off"), default="on")
+    p.add_argument("--check", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a mission check (repeatable; see docs/missions.md)")
+    p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
+                   help="set an autopilot parameter (repeatable; python -m autopilot --list-params)")
+    p.add_argument("--gcs", action="append", default=[], metavar="ENDPOINT",
+                   help="ground-control endpoint for the autopilot (repeatable; default udpout:127.0.0.1:14550 "
+                        "and :14540; 'none' disables)")
+    p.add_argument("--hil", help="HIL address (default: a free loopback UDP port)")
+    p.add_argument("--start-ned", help="initial position N,E,D in m (default 0,0,0: at the surface)")
+    p.add_argument("--start-euler-deg", help="initial roll,pitch,yaw in deg")
+    p.add_argument("--current-ned", help="uniform current N,E,D in m/s")
+    p.add_argument("--seafloor-m", type=float, help="seafloor depth, m")
+    p.add_argument("--origin", help="geodetic origin LAT,LON in deg")
+    p.add_argument("--log", help="MCAP log path (default logs/<UTC>_<mission>_<vehicle>.mcap)")
+    p.add_argument("--summary-json", help="also write the outcome as JSON to this path")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--verbose", action="store_true", help="echo the autopilot's messages")
+
+
+def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
+    p = sub.add_parser("run", help="fly a mission end to end: simulator + autopilot, summary, exit code for CI",
+                       description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    add_arguments(p)
+    p.set_defaults(func=run)
+    return p
+
+
+def outcome_dict(o: RunOutcome) -> dict[str, Any]:
+    d: dict[str, Any] = {"exit_code": o.exit_code, "passed": o.passed, "status": o.status, "reason": o.reason,
+                         "log": str(o.log_path), "sim_time_s": o.sim_time_s, "wall_time_s": o.wall_time_s,
+                         "real_time_factor": o.real_time_factor}
+    if o.report is not None:
+        d["legs"] = [vars(g) | {"length_s": g.length_s} for g in o.report.legs]
+        d["checks"] = [vars(c) for c in o.report.checks]
+        d["estimator"] = o.report.estimator
+    return d
+
+
+def run(a: argparse.Namespace) -> int:
+    o = run_mission(a)
+    print(f"mission: {a.mission} on {a.vehicle} "
+          f"({'lockstep' if a.speed is None else f'real time ×{a.speed:g}'}, noise {a.noise}, seed {a.seed}"
+          f"{', truth estimate' if a.truth else ''})")
+    print(f"result:  {o.status}{': ' + o.reason if o.reason else ''}")
+    print(f"time:    {o.sim_time_s:.1f} s simulated in {o.wall_time_s:.1f} s wall (×{o.real_time_factor:.1f} real time)")
+    if o.report is not None:
+        print(format_report(o.report))
+    print(f"log:     {o.log_path}")
+    verdict = {0: "PASSED", EXIT_CHECK_FAILED: "FAILED (a check failed)", EXIT_INTERRUPTED: "INTERRUPTED"}
+    print(f"verdict: {verdict.get(o.exit_code, f'FAILED (simulator exit {o.exit_code})')}")
+    if a.summary_json:
+        Path(a.summary_json).write_text(json.dumps(outcome_dict(o), indent=2, default=float))
+    return o.exit_code

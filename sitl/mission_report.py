@@ -1,0 +1,296 @@
+"""Mission outcome from a run's log: legs, settling times, error statistics, pass/fail checks.
+
+Pure functions over arrays (``MissionTrace``), so they are testable without running anything;
+``trace_from_log`` builds the trace from an MCAP run log. Errors are measured on the
+simulator's truth (what the vehicle really did) against the autopilot's logged targets;
+the estimator's error is reported beside them.
+
+Checks (defaults below; a mission file overrides them with ``# check: key = value`` lines,
+``auv-sitl run --check key=value`` overrides both):
+
+=====================  ========  ============================================================
+key                    default   meaning
+=====================  ========  ============================================================
+settle_s               240       a leg at least this long must settle within this time
+depth_tol_m            2.0       settled: |depth error| within this (the paper's deadband) …
+heading_tol_deg        5.0       … and |heading error| within this …
+settle_hold_s          20        … continuously for this long
+max_depth_error_m      3.0       after settling, |depth error| never exceeds this
+max_heading_error_deg  10.0      after settling, |heading error| never exceeds this
+max_roll_deg           10.0      |roll| never exceeds this after ``roll_grace_s``
+roll_grace_s           30        start-up time excluded from the roll check
+require_complete       1         the autopilot must report the mission complete (0 = no)
+=====================  ========  ============================================================
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+DEFAULT_CHECKS: dict[str, float] = {
+    "settle_s": 240.0,
+    "depth_tol_m": 2.0,
+    "heading_tol_deg": 5.0,
+    "settle_hold_s": 20.0,
+    "max_depth_error_m": 3.0,
+    "max_heading_error_deg": 10.0,
+    "max_roll_deg": 10.0,
+    "roll_grace_s": 30.0,
+    "require_complete": 1.0,
+}
+
+
+class CheckError(ValueError):
+    """A bad check name or value (one line)."""
+
+
+def merge_checks(*layers: Mapping[str, float]) -> dict[str, float]:
+    """Defaults overridden by each layer in turn; unknown keys and bad values are errors."""
+    out = dict(DEFAULT_CHECKS)
+    for layer in layers:
+        for k, v in layer.items():
+            if k not in DEFAULT_CHECKS:
+                raise CheckError(f"unknown check '{k}' (known: {', '.join(DEFAULT_CHECKS)})")
+            v = float(v)
+            if not math.isfinite(v) or v < 0:
+                raise CheckError(f"check '{k}' must be a finite number >= 0, got {v:g}")
+            out[k] = v
+    return out
+
+
+@dataclass(frozen=True)
+class MissionTrace:
+    """Per-step arrays of a run (length n, sim time ascending). Angles in rad, depth in m."""
+
+    t_s: np.ndarray
+    depth_m: np.ndarray
+    roll_rad: np.ndarray
+    pitch_rad: np.ndarray
+    yaw_rad: np.ndarray
+    target_depth_m: np.ndarray       # NaN where the autopilot has no depth target
+    target_heading_rad: np.ndarray   # NaN where it has no heading target
+    target_rpm: np.ndarray
+    leg: np.ndarray                  # mission item / event index (−1 none)
+    complete: np.ndarray             # 0/1: the autopilot reports the mission complete
+    est_depth_m: np.ndarray
+    est_roll_rad: np.ndarray
+    est_yaw_rad: np.ndarray
+
+
+@dataclass(frozen=True)
+class LegReport:
+    index: int
+    t_start_s: float
+    t_end_s: float
+    rpm: float
+    heading_deg: float
+    depth_m: float
+    settle_time_s: float | None      # None: not settled
+    depth_err_mean_m: float
+    depth_err_rms_m: float
+    depth_err_max_m: float           # after settling (whole leg if never settled)
+    heading_err_rms_deg: float
+    heading_err_max_deg: float
+    roll_max_deg: float
+
+    @property
+    def length_s(self) -> float:
+        return self.t_end_s - self.t_start_s
+
+
+@dataclass(frozen=True)
+class CheckResult:
+    key: str
+    value: float
+    passed: bool
+    detail: str
+
+
+@dataclass
+class MissionReport:
+    legs: list[LegReport]
+    checks: list[CheckResult]
+    estimator: dict[str, float]
+    stats: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        return all(c.passed for c in self.checks)
+
+
+def _wrap_deg(a: np.ndarray) -> np.ndarray:
+    return (a + 180.0) % 360.0 - 180.0
+
+
+def _settle_index(ok: np.ndarray, t: np.ndarray, hold_s: float) -> int | None:
+    """First index from which ``ok`` holds continuously for ``hold_s``."""
+    n = len(ok)
+    i = 0
+    while i < n:
+        if not ok[i]:
+            i += 1
+            continue
+        j = i
+        while j < n and ok[j]:
+            if t[j] - t[i] >= hold_s:
+                return i
+            j += 1
+        i = j
+    return None
+
+
+def analyse(trace: MissionTrace, checks: Mapping[str, float], completed: bool) -> MissionReport:
+    """Legs, statistics and check results of one run."""
+    c = merge_checks(checks)
+    t = trace.t_s
+    depth_err = trace.depth_m - trace.target_depth_m
+    heading_err = _wrap_deg(np.degrees(trace.yaw_rad - trace.target_heading_rad))
+    roll_deg = np.degrees(trace.roll_rad)
+
+    # a leg is a run of steps with the same mission item and the same targets
+    key = np.stack([trace.leg, np.nan_to_num(trace.target_depth_m, nan=-1e9),
+                    np.nan_to_num(trace.target_heading_rad, nan=-1e9), trace.target_rpm], axis=1)
+    active = trace.leg >= 0
+    bounds: list[tuple[int, int]] = []
+    start = None
+    for i in range(len(t)):
+        if not active[i] or trace.complete[i] >= 0.5:
+            if start is not None:
+                bounds.append((start, i))
+                start = None
+            continue
+        if start is None:
+            start = i
+        elif np.any(key[i] != key[i - 1]):
+            bounds.append((start, i))
+            start = i
+    if start is not None:
+        bounds.append((start, len(t)))
+
+    legs: list[LegReport] = []
+    settle_fail: list[str] = []
+    depth_fail: list[str] = []
+    heading_fail: list[str] = []
+    longest_settle = 0.0
+    for n_leg, (a, b) in enumerate(bounds):
+        tt = t[a:b]
+        de, he = depth_err[a:b], heading_err[a:b]
+        has_depth = bool(np.all(np.isfinite(de)))
+        has_heading = bool(np.all(np.isfinite(he)))
+        ok = np.ones(b - a, dtype=bool)
+        if has_depth:
+            ok &= np.abs(de) <= c["depth_tol_m"]
+        if has_heading:
+            ok &= np.abs(he) <= c["heading_tol_deg"]
+        s = _settle_index(ok, tt, c["settle_hold_s"]) if (has_depth or has_heading) else None
+        settle = float(tt[s] - tt[0]) if s is not None else None
+        after = slice(s, None) if s is not None else slice(None)
+        de_a = de[after] if has_depth else np.array([np.nan])
+        he_a = he[after] if has_heading else np.array([np.nan])
+        leg = LegReport(
+            index=n_leg, t_start_s=float(tt[0]), t_end_s=float(t[b] if b < len(t) else tt[-1]),
+            rpm=float(trace.target_rpm[a]),
+            heading_deg=float(np.degrees(trace.target_heading_rad[a]) % 360.0) if has_heading else math.nan,
+            depth_m=float(trace.target_depth_m[a]) if has_depth else math.nan,
+            settle_time_s=settle,
+            depth_err_mean_m=float(np.mean(de_a)), depth_err_rms_m=float(np.sqrt(np.mean(de_a**2))),
+            depth_err_max_m=float(np.max(np.abs(de_a))),
+            heading_err_rms_deg=float(np.sqrt(np.mean(he_a**2))), heading_err_max_deg=float(np.max(np.abs(he_a))),
+            roll_max_deg=float(np.max(np.abs(roll_deg[a:b]))),
+        )
+        legs.append(leg)
+        if not (has_depth or has_heading):
+            continue
+        if settle is None:
+            if leg.length_s >= c["settle_s"]:
+                settle_fail.append(f"leg {n_leg} never settled in {leg.length_s:.0f} s")
+            continue
+        longest_settle = max(longest_settle, settle)
+        if settle > c["settle_s"]:
+            settle_fail.append(f"leg {n_leg} settled after {settle:.1f} s")
+        if has_depth and leg.depth_err_max_m > c["max_depth_error_m"]:
+            depth_fail.append(f"leg {n_leg}: {leg.depth_err_max_m:.2f} m")
+        if has_heading and leg.heading_err_max_deg > c["max_heading_error_deg"]:
+            heading_fail.append(f"leg {n_leg}: {leg.heading_err_max_deg:.1f}°")
+
+    results = [
+        CheckResult("settle_s", c["settle_s"], not settle_fail,
+                    "; ".join(settle_fail) if settle_fail else
+                    f"every leg long enough settled (slowest {longest_settle:.1f} s)"),
+        CheckResult("max_depth_error_m", c["max_depth_error_m"], not depth_fail,
+                    "; ".join(depth_fail) if depth_fail else "after settling, depth stayed within bounds"),
+        CheckResult("max_heading_error_deg", c["max_heading_error_deg"], not heading_fail,
+                    "; ".join(heading_fail) if heading_fail else "after settling, heading stayed within bounds"),
+    ]
+    late = t >= t[0] + c["roll_grace_s"]
+    if np.any(late):
+        i = int(np.argmax(np.where(late, np.abs(roll_deg), -1.0)))
+        worst = float(abs(roll_deg[i]))
+        results.append(CheckResult("max_roll_deg", c["max_roll_deg"], worst <= c["max_roll_deg"],
+                                   f"|roll| peaked at {worst:.1f}° at t = {t[i]:.1f} s"))
+    if c["require_complete"] >= 0.5:
+        results.append(CheckResult("require_complete", 1.0, completed,
+                                   "the autopilot reported the mission complete" if completed
+                                   else "the mission did not complete"))
+
+    est = {}
+    if np.any(np.isfinite(trace.est_depth_m)):
+        est["depth_err_max_m"] = float(np.nanmax(np.abs(trace.est_depth_m - trace.depth_m)))
+        est["heading_err_rms_deg"] = float(np.sqrt(np.nanmean(_wrap_deg(np.degrees(trace.est_yaw_rad - trace.yaw_rad)) ** 2)))
+        est["roll_err_rms_deg"] = float(np.sqrt(np.nanmean(np.degrees(trace.est_roll_rad - trace.roll_rad) ** 2)))
+    return MissionReport(legs, results, est)
+
+
+def trace_from_log(path: str | Path) -> MissionTrace:
+    """Join ``/sim/state`` (truth) and ``/autopilot/status`` on the step index."""
+    from sitl.log.reader import by_topic, read_messages
+
+    msgs, _ = read_messages(path, ["/sim/state", "/autopilot/status"])
+    topics = by_topic(msgs)
+    states = {m.data["step"]: m.data for m in topics.get("/sim/state", [])}
+    status = {m.data["step"]: m.data for m in topics.get("/autopilot/status", [])}
+    steps = sorted(set(states) & set(status))
+    if not steps:
+        raise ValueError(f"{path}: no autopilot status in the log (was the autopilot running?)")
+
+    def col(src: dict, key: str, sub: str | None = None) -> np.ndarray:
+        out = np.empty(len(steps))
+        for i, k in enumerate(steps):
+            v = src[k][key] if sub is None else src[k][key][sub]
+            out[i] = math.nan if v is None else float(v)
+        return out
+
+    return MissionTrace(
+        t_s=col(states, "t_s"), depth_m=col(states, "depth_m"),
+        roll_rad=col(states, "euler_rad", "roll"), pitch_rad=col(states, "euler_rad", "pitch"),
+        yaw_rad=col(states, "euler_rad", "yaw"),
+        target_depth_m=col(status, "target_depth_m"), target_heading_rad=col(status, "target_heading_rad"),
+        target_rpm=col(status, "target_rpm"), leg=col(status, "mission_item"),
+        complete=col(status, "reserved_48") if "reserved_48" in status[steps[0]] else col(status, "mission_complete"),
+        est_depth_m=col(status, "est_depth_m"), est_roll_rad=col(status, "est_roll_rad"),
+        est_yaw_rad=col(status, "est_yaw_rad"),
+    )
+
+
+def format_report(r: MissionReport) -> str:
+    lines = ["legs:",
+             "    #   start s  length s   rpm  heading°  depth m   settled s   depth err mean/rms/max m   heading err rms/max °   roll max °"]
+    for g in r.legs:
+        settle = f"{g.settle_time_s:9.1f}" if g.settle_time_s is not None else "        —"
+        lines.append(
+            f"  {g.index:3d}  {g.t_start_s:8.1f}  {g.length_s:8.1f}  {g.rpm:5.0f}  {g.heading_deg:8.1f}  {g.depth_m:7.1f}  {settle}"
+            f"   {g.depth_err_mean_m:+6.2f} / {g.depth_err_rms_m:5.2f} / {g.depth_err_max_m:5.2f}"
+            f"        {g.heading_err_rms_deg:5.1f} / {g.heading_err_max_deg:5.1f}      {g.roll_max_deg:6.1f}")
+    if r.estimator:
+        e = r.estimator
+        lines.append(f"estimator: depth error max {e['depth_err_max_m']:.3f} m, heading error rms "
+                     f"{e['heading_err_rms_deg']:.2f}°, roll error rms {e['roll_err_rms_deg']:.2f}°")
+    lines.append("checks:")
+    for ch in r.checks:
+        lines.append(f"  {'PASS' if ch.passed else 'FAIL'}  {ch.key} = {ch.value:g}: {ch.detail}")
+    return "\n".join(lines)
