@@ -1,0 +1,87 @@
+"""The mission report's legs, settling and checks on synthetic traces (no processes)."""
+
+import math
+
+import numpy as np
+import pytest
+
+from sitl.mission_report import CheckError, MissionTrace, analyse, merge_checks
+
+
+def trace(t, depth, target_depth, yaw_deg, target_heading_deg, roll_deg=None, leg=None, complete=None):
+    n = len(t)
+    z = np.zeros(n)
+    return MissionTrace(
+        t_s=np.asarray(t, float), depth_m=np.asarray(depth, float), roll_rad=np.radians(roll_deg if roll_deg is not None else z),
+        pitch_rad=z, yaw_rad=np.radians(yaw_deg), target_depth_m=np.asarray(target_depth, float),
+        target_heading_rad=np.radians(target_heading_deg), target_rpm=np.full(n, 880.0),
+        leg=np.asarray(leg if leg is not None else z, float), complete=np.asarray(complete if complete is not None else z, float),
+        est_depth_m=np.asarray(depth, float) + 0.01, est_roll_rad=np.radians(roll_deg if roll_deg is not None else z),
+        est_yaw_rad=np.radians(yaw_deg),
+    )
+
+
+def first_order(t, start, target, tau):
+    return target + (start - target) * np.exp(-t / tau)
+
+
+def test_settling_time_and_statistics_of_a_first_order_approach():
+    t = np.arange(0, 400, 0.1)
+    depth = first_order(t, 0.0, 20.0, 30.0)       # |err| <= 2 m after 30·ln(10) = 69.1 s
+    r = analyse(trace(t, depth, np.full_like(t, 20.0), np.full_like(t, 90.0), np.full_like(t, 90.0)),
+                {}, completed=True)
+    (leg,) = r.legs
+    assert leg.settle_time_s == pytest.approx(30 * math.log(10), abs=0.11)
+    assert leg.depth_err_max_m <= 2.0
+    assert leg.depth_m == 20.0 and leg.heading_deg == 90.0
+    assert r.passed
+    assert r.estimator["depth_err_max_m"] == pytest.approx(0.01)
+
+
+def test_heading_error_wraps_across_north():
+    t = np.arange(0, 100, 0.1)
+    r = analyse(trace(t, np.full_like(t, 10.0), np.full_like(t, 10.0), np.full_like(t, 359.0), np.full_like(t, 1.0)),
+                {"settle_s": 50}, completed=True)
+    assert r.legs[0].heading_err_max_deg == pytest.approx(2.0, abs=1e-9)
+    assert r.passed
+
+
+def test_legs_split_on_target_changes_and_short_legs_are_not_failed():
+    t = np.arange(0, 600, 0.1)
+    target = np.where(t < 20, 25.0, 35.0)          # a 20 s leg (like the paper's Table 2)
+    leg = np.where(t < 20, 0, 1)
+    depth = np.where(t < 20, 5.0, first_order(t - 20, 5.0, 35.0, 40.0))
+    r = analyse(trace(t, depth, target, np.zeros_like(t), np.zeros_like(t), leg=leg), {}, completed=True)
+    assert [g.index for g in r.legs] == [0, 1]
+    assert r.legs[0].settle_time_s is None          # too short to settle: reported, not failed
+    assert r.legs[1].settle_time_s == pytest.approx(40 * math.log(15), abs=0.11)
+    assert r.passed
+
+
+def test_failing_checks_are_reported_with_the_culprit():
+    t = np.arange(0, 400, 0.1)
+    depth = 20 + 2.5 * np.sin(2 * math.pi * t / 60)            # oscillates ±2.5 m: never settles within 2 m
+    roll = 15 * np.sin(2 * math.pi * t / 2)
+    r = analyse(trace(t, depth, np.full_like(t, 20.0), np.zeros_like(t), np.zeros_like(t), roll_deg=roll),
+                {}, completed=False)
+    failed = {c.key for c in r.checks if not c.passed}
+    assert failed == {"settle_s", "max_roll_deg", "require_complete"}
+    assert not r.passed
+    roll_check = next(c for c in r.checks if c.key == "max_roll_deg")
+    assert "15.0°" in roll_check.detail
+
+
+def test_post_settle_excursion_fails_max_depth_error():
+    t = np.arange(0, 400, 0.1)
+    depth = np.full_like(t, 20.0)
+    depth[(t > 200) & (t < 210)] = 24.0                          # a 4 m excursion after settling
+    r = analyse(trace(t, depth, np.full_like(t, 20.0), np.zeros_like(t), np.zeros_like(t)), {}, completed=True)
+    assert [c.key for c in r.checks if not c.passed] == ["max_depth_error_m"]
+
+
+def test_checks_merge_and_reject_bad_keys():
+    assert merge_checks({"max_roll_deg": 5}, {"max_roll_deg": 7})["max_roll_deg"] == 7
+    with pytest.raises(CheckError, match="unknown check 'max_rol_deg'"):
+        merge_checks({"max_rol_deg": 5})
+    with pytest.raises(CheckError, match="finite number"):
+        merge_checks({"settle_s": float("nan")})
