@@ -9,25 +9,32 @@ polled between frames, never inside :meth:`Vehicle.handle_datagram`.
 from __future__ import annotations
 
 import math
+import select
 import signal
 import sys
 import threading
 import time
-from collections import OrderedDict
-from dataclasses import dataclass
-from typing import Callable, Sequence
+from collections import OrderedDict, deque
+from typing import Callable, Protocol, Sequence
 
 from autopilot.controllers import (
-    DEG, ClosedLoopController, ControlOutput, ControllerConfig, Measurement, Targets,
-    neutral_output, open_loop_output,
+    DEG, ClosedLoopController, ControllerConfig, Measurement, Targets, neutral_output,
+    open_loop_output,
 )
-from autopilot.estimator import Estimate, Estimator, EstimatorConfig, geodetic_to_ne
+from autopilot.estimator import Estimate, Estimator, EstimatorConfig, SensorFrame
 from autopilot.events import ClosedLoopEvent, EventMission
-from autopilot.guidance import los_heading, waypoint_reached
+from autopilot.gcs.interface import (
+    MAV_STATE_ACTIVE, MAV_STATE_BOOT, MAV_STATE_STANDBY, MISSION_STATE_ACTIVE, MISSION_STATE_COMPLETE,
+    MISSION_STATE_NO_MISSION, MISSION_STATE_NOT_STARTED, MISSION_STATE_PAUSED, PID_AXIS_POS_DOWN,
+    PID_AXIS_ROLL, PID_AXIS_YAW, SENSOR_ATTITUDE_STABILIZATION, SENSOR_MOTOR_OUTPUTS,
+    SENSOR_XY_POSITION_CONTROL, SENSOR_YAW_POSITION, SENSOR_Z_ALTITUDE_CONTROL, SEVERITY_CRITICAL,
+    SEVERITY_INFO, PidTerms, StatusText, VehicleSnapshot,
+)
+from autopilot.gcs.mission_exec import NavConfig, WaypointMission
+from autopilot.gcs.waypoints import MissionItem, MissionItemError, validate_mission
 from autopilot.hil_link import HilSocket, decode_step, encode_heartbeat, encode_reply, make_mav
 from autopilot.mixer import scale_controls
 from autopilot.params import DEFAULT_SPECS, ParameterStore
-from autopilot.pid import PidComponents
 from autopilot.status_layout import StatusInputs, status_data
 
 # ArduSub custom_mode numbers
@@ -46,56 +53,9 @@ EXIT_SIGINT = 130
 
 _REPLY_CACHE = 8
 _CONTROL_TOLERANCE_US = 500
-
-
-@dataclass(frozen=True)
-class WaypointItem:
-    """A waypoint of a GCS mission: WGS84 lat/lon deg, depth m (+ down), rpm (None = CRUISE_RPM)."""
-
-    lat_deg: float
-    lon_deg: float
-    depth_m: float
-    rpm: float | None = None
-
-
-@dataclass(frozen=True)
-class VehicleSnapshot:
-    """What the GCS link reports (SI units, NED/FRD; custom_mode in ArduSub numbers)."""
-
-    time_s: float
-    time_usec: int
-    armed: bool
-    mode: int
-    pos_ned_m: tuple[float, float, float]
-    depth_m: float
-    depth_rate_m_s: float
-    roll_rad: float
-    pitch_rad: float
-    yaw_rad: float
-    omega_body_rad_s: tuple[float, float, float]
-    v_body_m_s: tuple[float, float, float]
-    v_ned_m_s: tuple[float, float, float]
-    speed_m_s: float
-    lat_deg: float | None
-    lon_deg: float | None
-    home_lat_deg: float | None
-    home_lon_deg: float | None
-    sensors_present: int
-    sensors_health: int
-    target_depth_m: float
-    target_heading_rad: float
-    target_rpm: float
-    pid_depth: PidComponents
-    pid_heading: PidComponents
-    pid_roll: PidComponents
-    rpm_cmd: float
-    fins_rad: tuple[float, float, float, float]
-    mission_kind: str
-    mission_seq: int
-    mission_total: int
-    mission_state: str
-    mission_time_s: float
-    started: bool
+_TEXT_HISTORY = 16
+_CONTROL_SENSORS = (SENSOR_ATTITUDE_STABILIZATION | SENSOR_YAW_POSITION | SENSOR_Z_ALTITUDE_CONTROL
+                    | SENSOR_XY_POSITION_CONTROL | SENSOR_MOTOR_OUTPUTS)
 
 
 def _stderr(line: str) -> None:
@@ -104,11 +64,12 @@ def _stderr(line: str) -> None:
 
 class Vehicle:
     """The vehicle's brain. :meth:`handle_datagram` answers one simulator datagram; the rest is
-    the facade the GCS link uses (snapshot, arm, set_mode, missions, params)."""
+    the facade the GCS link uses (``autopilot.gcs.interface.VehicleInterface``)."""
 
     def __init__(self, params: ParameterStore | None = None, mission: EventMission | None = None,
                  auto_arm: bool = False, origin: tuple[float, float] | None = None,
-                 log: Callable[[str], None] = _stderr) -> None:
+                 log: Callable[[str], None] = _stderr,
+                 waypoints: Sequence[MissionItem] = ()) -> None:
         self.params = params if params is not None else ParameterStore(DEFAULT_SPECS)
         self.log = log
         self._origin_param = origin
@@ -123,17 +84,30 @@ class Vehicle:
         self._last_usec: int | None = None
         self._last_ctrl_usec: int | None = None
         self._last_hb_usec: int | None = None
+        self._last_frame: SensorFrame | None = None
         self.estimate: Estimate | None = None
         self.armed = False
-        self.mode = MODE_AUTO if mission is not None else MODE_MANUAL
         self._auto_arm = auto_arm
-        self._event_mission = mission
-        self._waypoints: tuple[WaypointItem, ...] = ()
-        self._mission_state = "ready" if mission is not None else "none"
+        self._texts: deque[StatusText] = deque(maxlen=_TEXT_HISTORY)
+        self._text_seq = 0
+        self._event_mission: EventMission | None = None
+        self._items: tuple[MissionItem, ...] = ()
+        self._wp: WaypointMission | None = None
+        self._mission_state = "none"
         self._mission_start_usec: int | None = None
         self._mission_seq = -1
-        self._wp_prev_ne: tuple[float, float] | None = None
-        self._wp_ne: tuple[tuple[float, float], ...] = ()
+        self._reached_seq = -1
+        self._first, self._last = 0, -1
+        self.mode = MODE_MANUAL
+        if mission is not None:
+            self._event_mission = mission
+            self._mission_state = "ready"
+            self.mode = MODE_AUTO
+        elif waypoints:
+            ok, reason = self.set_mission(waypoints)
+            if not ok:
+                raise ValueError(reason)
+            self.mode = MODE_AUTO
         self._hold_depth_m = 0.0
         self._hold_heading_rad = 0.0
         self._targets = Targets(math.nan, math.nan, 0.0)
@@ -152,7 +126,14 @@ class Vehicle:
         if self._configs_dirty:
             self._ctl_config = ControllerConfig.from_params(self.params)
             self._est_config = EstimatorConfig.from_params(self.params, self._origin_param)
+            self._nav_config = NavConfig.from_params(self.params)
             self._configs_dirty = False
+
+    def _say(self, text: str, severity: int = SEVERITY_INFO) -> None:
+        """An event: stderr line and a STATUSTEXT for the GCS (increasing seq)."""
+        self.log(text)
+        self._texts.append(StatusText(self._text_seq, severity, text))
+        self._text_seq += 1
 
     # ------------------------------------------------------------ HIL hot path
 
@@ -193,21 +174,27 @@ class Vehicle:
             self._cache.popitem(last=False)
         return reply
 
+    def _control_period_us(self) -> int:
+        rate_hz = getattr(self._ctl_config, "step_rate_hz", None) or self.params.get("CTRL_RATE_HZ")
+        return round(1e6 / rate_hz)
+
     def _new_step(self, step, t_us: int) -> bytes:
         self._refresh_configs()
         first = self._last_usec is None
         self._last_usec = t_us
+        self._last_frame = step.frame
         self.estimate = self.estimator.update(step.frame, step.gps, step.dvl, step.truth,
                                               step.altimeter, rpm=self._rpm_cmd,
                                               config=self._est_config)
         if first:
             self._capture_hold()
-            if self._auto_arm and self._event_mission is not None:
+            if self._auto_arm and self._mission_state != "none":
                 self.armed = True
                 self.mode = MODE_AUTO
-                self.log(f"armed at t={t_us * 1e-6:.3f} s, mission {self._event_mission.path}")
+                name = self._event_mission.path if self._event_mission else f"{len(self._items)} items"
+                self._say(f"armed at t={t_us * 1e-6:.3f} s, mission {name}")
 
-        period_us = round(1e6 / self.params.get("CTRL_RATE_HZ"))
+        period_us = self._control_period_us()
         control_step = (self._last_ctrl_usec is None
                         or t_us - self._last_ctrl_usec >= period_us - _CONTROL_TOLERANCE_US)
         if control_step:
@@ -274,8 +261,11 @@ class Vehicle:
         elif self.mode == MODE_STABILIZE:
             self._closed_loop(Targets(est.depth_m, self._hold_heading_rad, 0.0), dt_s)
         elif self.mode == MODE_SURFACE:
-            rpm = cruise if est.depth_m > self._ctl_config.depth_db_m else 0.0
-            self._closed_loop(Targets(0.0, self._hold_heading_rad, rpm), dt_s)
+            nav = self._nav_config
+            if est.depth_m < nav.surface_done_m:
+                self._neutral()
+            else:
+                self._closed_loop(Targets(0.0, self._hold_heading_rad, nav.surface_rpm), dt_s)
         else:
             self._neutral()
 
@@ -284,23 +274,29 @@ class Vehicle:
             self._neutral()
             return
         if self._mission_state == "ready":
-            if self._waypoints and est.origin is None:
+            if self._items and est.origin is None:
                 self._neutral()
                 return
             self._mission_state = "running"
             self._mission_start_usec = t_us
-            self._mission_seq = 0
+            self._reached_seq = -1
             self.controller.reset()
-            if self._waypoints:
+            if self._items:
                 assert est.origin is not None
-                self._wp_ne = tuple(geodetic_to_ne(w.lat_deg, w.lon_deg, est.origin)
-                                    for w in self._waypoints)
-                self._wp_prev_ne = (est.pos_ned_m[0], est.pos_ned_m[1])
-            self.log(f"mission started at t={t_us * 1e-6:.3f} s")
-        if self._event_mission is not None and not self._waypoints:
+                self._wp = WaypointMission(self._items, est.origin, self._first, self._last,
+                                           (est.pos_ned_m[0], est.pos_ned_m[1]), est.depth_m,
+                                           est.yaw_rad, t_us * 1e-6, self._nav_config)
+                self._mission_seq = self._first
+                self._say(f"mission started at t={t_us * 1e-6:.3f} s (items {self._first}..{self._last})")
+            else:
+                self._mission_seq = 0
+                self._say(f"mission started at t={t_us * 1e-6:.3f} s")
+        if self._wp is not None:
+            self._auto_waypoints(t_us, dt_s, est, self._wp)
+        elif self._event_mission is not None:
             self._auto_events(t_us, dt_s, self._event_mission)
         else:
-            self._auto_waypoints(t_us, dt_s, est)
+            self._neutral()
 
     def _auto_events(self, t_us: int, dt_s: float, mission: EventMission) -> None:
         t_mission = self._mission_time_s(t_us)
@@ -314,35 +310,28 @@ class Vehicle:
                                             self._ctl_config.fin_max_deg)
         if self._mission_state == "running" and mission.complete_at(t_mission):
             self._mission_state = "complete"
-            self.log(f"mission complete at t={t_us * 1e-6:.3f} s "
-                     f"(mission time {t_mission:.1f} s of {mission.duration_s:g} s)")
+            self._say(f"mission complete at t={t_us * 1e-6:.3f} s "
+                      f"(mission time {t_mission:.1f} s of {mission.duration_s:g} s)")
 
-    def _auto_waypoints(self, t_us: int, dt_s: float, est: Estimate) -> None:
+    def _auto_waypoints(self, t_us: int, dt_s: float, est: Estimate, wp: WaypointMission) -> None:
         if self._mission_state == "complete":
             self._neutral()
             return
-        pos = (est.pos_ned_m[0], est.pos_ned_m[1])
-        radius = self.params.get("WP_RADIUS_M")
-        lookahead = self.params.get("LOS_LOOKAHEAD_M")
-        assert self._wp_prev_ne is not None
-        while True:
-            target = self._wp_ne[self._mission_seq]
-            los = los_heading(self._wp_prev_ne, target, pos, lookahead)
-            if not waypoint_reached(los, radius):
-                break
-            self.log(f"waypoint {self._mission_seq} reached at t={t_us * 1e-6:.3f} s")
-            self._wp_prev_ne = target
-            self._mission_seq += 1
-            if self._mission_seq >= len(self._wp_ne):
-                self._mission_seq = len(self._wp_ne) - 1
-                self._mission_state = "complete"
-                self.log(f"mission complete at t={t_us * 1e-6:.3f} s")
-                self._neutral()
-                return
-        wp = self._waypoints[self._mission_seq]
-        rpm = self.params.get("CRUISE_RPM") if wp.rpm is None else wp.rpm
-        self._closed_loop(Targets(wp.depth_m, los.heading_rad, rpm), dt_s)
-        self._target_ne = target
+        cmd, finished = wp.step(t_us * 1e-6, (est.pos_ned_m[0], est.pos_ned_m[1]), est.depth_m,
+                                est.yaw_rad, self._nav_config)
+        for seq in finished:
+            self._reached_seq = seq
+            self._say(f"Reached item #{seq} ({self._items[seq].command_name}) at t={t_us * 1e-6:.3f} s, "
+                      f"depth {est.depth_m:.1f} m")
+        self._mission_seq = wp.seq
+        if wp.done:
+            self._mission_state = "complete"
+            self._say(f"mission complete at t={t_us * 1e-6:.3f} s")
+        if cmd.neutral:
+            self._neutral()
+            return
+        self._closed_loop(Targets(cmd.depth_m, cmd.heading_rad, cmd.rpm), dt_s)
+        self._target_ne = cmd.target_ne
 
     def _capture_hold(self) -> None:
         if self.estimate is not None:
@@ -352,67 +341,106 @@ class Vehicle:
     def fail_safe(self, reason: str) -> None:
         """Disarm: zero thrust, fins neutral (the next answers carry zeros)."""
         if self.armed:
-            self.log(f"fail-safe: {reason}: disarmed")
+            self._say(f"fail-safe: {reason}: disarmed", SEVERITY_CRITICAL)
         self.armed = False
         self._neutral()
 
     # ------------------------------------------------------------ GCS facade
 
+    def _gcs_mission_state(self) -> int:
+        if self._mission_state == "none":
+            return MISSION_STATE_NO_MISSION
+        if self._mission_state == "ready":
+            return MISSION_STATE_NOT_STARTED
+        if self._mission_state == "complete":
+            return MISSION_STATE_COMPLETE
+        return MISSION_STATE_ACTIVE if self.mode == MODE_AUTO and self.armed else MISSION_STATE_PAUSED
+
+    def _pid_terms(self) -> tuple[PidTerms, ...]:
+        out, tg, e = self._output, self._targets, self.estimate
+        if e is None:
+            return ()
+        deg = 1.0 / DEG
+        return (
+            PidTerms(PID_AXIS_POS_DOWN, "DEP", tg.depth_m, e.depth_m, out.depth.pid.p, out.depth.pid.i,
+                     out.depth.pid.d),
+            PidTerms(PID_AXIS_YAW, "HDG", tg.heading_rad * deg, e.yaw_rad * deg, out.heading.pid.p,
+                     out.heading.pid.i, out.heading.pid.d),
+            PidTerms(PID_AXIS_ROLL, "ROL", 0.0, e.roll_rad * deg, out.roll.pid.p, out.roll.pid.i,
+                     out.roll.pid.d),
+        )
+
     def snapshot(self) -> VehicleSnapshot:
-        """The current state for telemetry."""
+        """The current state for telemetry (no side effects)."""
         e = self.estimate
-        out: ControlOutput = self._output
-        origin = e.origin if e is not None else self._origin_param
+        origin = e.origin if e is not None and e.origin is not None else self._origin_param
         t_us = e.time_usec if e is not None else 0
-        zero3 = (0.0, 0.0, 0.0)
+        frame = self._last_frame
+        max_rpm = self.params.get("MAX_RPM")
+        sensors = e.present if e else 0
+        health = e.health if e else 0
+        if self.armed:
+            sensors |= _CONTROL_SENSORS
+            health |= _CONTROL_SENSORS
+        if not self.started:
+            status = MAV_STATE_BOOT
+        else:
+            status = MAV_STATE_ACTIVE if self.armed else MAV_STATE_STANDBY
         return VehicleSnapshot(
-            time_s=t_us * 1e-6, time_usec=t_us, armed=self.armed, mode=self.mode,
-            pos_ned_m=e.pos_ned_m if e else zero3, depth_m=e.depth_m if e else 0.0,
-            depth_rate_m_s=e.depth_rate_m_s if e else 0.0,
+            time_s=t_us * 1e-6, time_boot_ms=t_us // 1000, armed=self.armed, custom_mode=self.mode,
+            system_status=status,
+            pos_ned_m=e.pos_ned_m if e else (0.0, 0.0, 0.0), depth_m=e.depth_m if e else 0.0,
             roll_rad=e.roll_rad if e else 0.0, pitch_rad=e.pitch_rad if e else 0.0,
             yaw_rad=e.yaw_rad if e else 0.0,
-            omega_body_rad_s=e.omega_body_rad_s if e else zero3,
-            v_body_m_s=e.v_body_m_s if e else zero3, v_ned_m_s=e.v_ned_m_s if e else zero3,
-            speed_m_s=e.speed_m_s if e else 0.0,
+            rates_body_rad_s=e.omega_body_rad_s if e else (0.0, 0.0, 0.0),
+            vel_ned_m_s=e.v_ned_m_s if e else (0.0, 0.0, 0.0), speed_m_s=e.speed_m_s if e else 0.0,
             lat_deg=e.lat_deg if e else None, lon_deg=e.lon_deg if e else None,
             home_lat_deg=origin[0] if origin else None, home_lon_deg=origin[1] if origin else None,
-            sensors_present=e.present if e else 0, sensors_health=e.health if e else 0,
-            target_depth_m=self._targets.depth_m, target_heading_rad=self._targets.heading_rad,
-            target_rpm=self._targets.rpm,
-            pid_depth=out.depth.pid, pid_heading=out.heading.pid, pid_roll=out.roll.pid,
-            rpm_cmd=self._rpm_cmd, fins_rad=out.fins_rad if self.armed else (0.0,) * 4,
-            mission_kind=("waypoints" if self._waypoints else
-                          self._event_mission.kind if self._event_mission else "none"),
-            mission_seq=self._mission_seq, mission_total=self.mission_total,
-            mission_state=self._mission_state,
-            mission_time_s=self._mission_time_s(t_us) if e else -1.0,
-            started=self.started,
+            pressure_hpa=frame.abs_pressure_hpa if frame else 1013.25,
+            water_temperature_c=frame.temperature_c if frame else 15.0,
+            rpm=self._rpm_cmd, throttle_pct=100.0 * self._rpm_cmd / max_rpm,
+            sensors_present=sensors, sensors_enabled=sensors, sensors_health=health,
+            prearm_ok=self.started,
+            mission_seq=max(self._mission_seq, 0) if self._mission_state != "ready" else self._first,
+            mission_total=self.mission_total, mission_state=self._gcs_mission_state(),
+            mission_reached_seq=self._reached_seq, pid=self._pid_terms(),
+            status_texts=tuple(self._texts),
         )
 
     @property
     def mission_total(self) -> int:
-        if self._waypoints:
-            return len(self._waypoints)
+        """Number of items (waypoint mission) or rows (event mission)."""
+        if self._items:
+            return len(self._items)
         return len(self._event_mission.events) if self._event_mission else 0
 
-    def arm(self, armed: bool) -> tuple[bool, str]:
-        """Arm or disarm; arming needs a sensor frame first."""
+    @property
+    def mission_state(self) -> str:
+        """none, ready, running or complete."""
+        return self._mission_state
+
+    def arm(self, armed: bool, force: bool = False) -> tuple[bool, str]:
+        """Arm or disarm; arming needs a sensor frame first unless forced."""
         if not armed:
             was = self.armed
             self.armed = False
             self._neutral()
+            if was:
+                self._say("disarmed")
             return True, "disarmed" if was else "already disarmed"
         if self.armed:
             return True, "already armed"
-        if not self.started:
+        if not self.started and not force:
             return False, "cannot arm: no sensor data from the simulator yet"
         self.armed = True
         self.controller.reset()
         self._capture_hold()
+        self._say("armed")
         return True, "armed"
 
     def set_mode(self, custom_mode: int) -> tuple[bool, str]:
-        """Switch flight mode (ArduSub custom_mode numbers)."""
+        """Switch flight mode (ArduSub custom_mode numbers). AUTO resumes a paused mission, restarts
+        a complete one, and needs a mission."""
         if custom_mode not in MODE_NAMES:
             return False, f"unsupported mode {custom_mode} (supported: " + ", ".join(
                 f"{n} {name}" for n, name in MODE_NAMES.items()) + ")"
@@ -422,54 +450,112 @@ class Vehicle:
             self.mode = custom_mode
             self.controller.reset()
             self._capture_hold()
+            if custom_mode == MODE_AUTO:
+                if self._mission_state == "complete":
+                    self._restart(0, self.mission_total - 1)
+                elif self._wp is not None and self.estimate is not None:
+                    e = self.estimate
+                    self._wp.jump(self._wp.seq, (e.pos_ned_m[0], e.pos_ned_m[1]), e.depth_m, e.yaw_rad,
+                                  e.time_s)
+            self._say(f"mode {MODE_NAMES[custom_mode]}")
         return True, f"mode {MODE_NAMES[custom_mode]}"
 
-    def load_waypoint_mission(self, items: Sequence[WaypointItem]) -> tuple[bool, str]:
-        """Replace the mission with waypoints (empty = clear); starts in AUTO at the next step."""
-        max_rpm = self.params.get("MAX_RPM")
-        for i, w in enumerate(items):
-            if not (math.isfinite(w.lat_deg) and -90.0 < w.lat_deg < 90.0
-                    and math.isfinite(w.lon_deg) and -180.0 <= w.lon_deg <= 180.0):
-                return False, f"waypoint {i}: lat/lon ({w.lat_deg}, {w.lon_deg}) out of range"
-            if not (math.isfinite(w.depth_m) and w.depth_m >= 0.0):
-                return False, f"waypoint {i}: depth {w.depth_m} m must be >= 0"
-            if w.rpm is not None and not (math.isfinite(w.rpm) and abs(w.rpm) <= max_rpm):
-                return False, f"waypoint {i}: rpm {w.rpm} beyond ±{max_rpm:g}"
-        self._waypoints = tuple(items)
-        self._event_mission = None
-        self._mission_seq = -1
+    def _restart(self, first: int, last: int) -> None:
+        self._mission_state = "ready"
+        self._first, self._last = first, last
+        self._mission_seq = first if self._items else -1
         self._mission_start_usec = None
-        self._mission_state = "ready" if items else "none"
-        if not items and self.mode == MODE_AUTO:
-            self.mode = MODE_MANUAL
-        return True, f"{len(items)} waypoints loaded"
+        self._reached_seq = -1
+        self._wp = None
 
-    def start_mission(self) -> tuple[bool, str]:
-        """Restart the loaded mission from its first item and enter AUTO."""
+    def set_mission(self, items: Sequence[MissionItem]) -> tuple[bool, str]:
+        """Replace the mission with validated waypoint items (empty = clear). It starts (from item 0)
+        at the next control step if the vehicle is armed in AUTO."""
+        try:
+            checked = validate_mission(items)
+        except MissionItemError as exc:
+            return False, str(exc)
+        self._items = checked
+        self._event_mission = None
+        self._restart(0, len(checked) - 1)
+        if not checked:
+            self._mission_state = "none"
+            if self.mode == MODE_AUTO:
+                self.mode = MODE_MANUAL
+        return True, f"{len(checked)} mission items loaded"
+
+    def mission_items(self) -> Sequence[MissionItem]:
+        """The waypoint mission (an event mission has no MAVLink items)."""
+        return self._items
+
+    def start_mission(self, first: int = 0, last: int = -1) -> tuple[bool, str]:
+        """(Re)start the mission at item ``first`` through ``last`` (−1 = the end) and enter AUTO."""
         if self.mission_total == 0:
             return False, "no mission loaded"
-        if self._waypoints and (self.estimate is None or self.estimate.origin is None):
-            return False, "no position origin yet (need a GPS fix or --origin)"
-        self._mission_state = "ready"
-        self._mission_seq = -1
-        self._mission_start_usec = None
-        self.mode = MODE_AUTO
+        if self._items:
+            n = len(self._items)
+            last = n - 1 if last < 0 else last
+            if not 0 <= first <= last < n:
+                return False, f"items {first}..{last} outside the mission (0..{n - 1})"
+            if self.estimate is None or (self.estimate.origin is None and self._origin_param is None):
+                return False, "no position origin yet (need a GPS fix or --origin)"
+        else:
+            first, last = 0, self.mission_total - 1
+        self._restart(first, last)
+        if self.mode != MODE_AUTO:
+            self.mode = MODE_AUTO
+            self.controller.reset()
+            self._say("mode AUTO")
         return True, "mission started"
+
+    def set_current_item(self, seq: int) -> tuple[bool, str]:
+        """Continue a waypoint mission at item ``seq`` (or start there next time)."""
+        if not self._items:
+            return False, "no waypoint mission loaded"
+        if not 0 <= seq < len(self._items):
+            return False, f"no item {seq} (0..{len(self._items) - 1})"
+        if self._mission_state == "running" and self._wp is not None and self.estimate is not None:
+            e = self.estimate
+            self._wp.jump(seq, (e.pos_ned_m[0], e.pos_ned_m[1]), e.depth_m, e.yaw_rad, e.time_s)
+            self._mission_seq = seq
+        else:
+            self._restart(seq, len(self._items) - 1)
+        self._say(f"current mission item {seq}")
+        return True, f"current item {seq}"
 
 
 # ---------------------------------------------------------------- the process loop
+
+
+class GcsService(Protocol):
+    """What :func:`run` needs of a ground-control link (``autopilot.gcs.GcsLink``)."""
+
+    @property
+    def sockets(self) -> list: ...
+
+    def next_deadline_s(self) -> float: ...
+
+    def poll(self, now_wall_s: float) -> None: ...
 
 
 class _Stop(Exception):
     pass
 
 
+_HIL_BURST = 32   # datagrams handled before the GCS gets a turn
+
+
 def run(vehicle: Vehicle, link: HilSocket, pollers: Sequence[Callable[[], None]] = (),
         startup_timeout_s: float = 0.0, recv_timeout_s: float = 0.05,
         monotonic: Callable[[], float] = time.monotonic,
-        stop: threading.Event | None = None) -> int:
+        stop: threading.Event | None = None, gcs: Sequence[GcsService] = ()) -> int:
     """Serve the HIL link until the link is lost (exit 3), no simulator appears within
-    ``startup_timeout_s`` (> 0; exit 4), SIGTERM or ``stop`` set (0), SIGINT (130)."""
+    ``startup_timeout_s`` (> 0; exit 4), SIGTERM or ``stop`` set (0), SIGINT (130).
+
+    One ``select`` waits on the HIL socket and every GCS socket, at most until the earliest GCS
+    deadline: HIL frames are answered first, then each GCS link is polled when it has input or is
+    due, so GCS answers come within tens of ms whatever the simulation speed. ``pollers`` are
+    plain callables run after every wake-up. A GCS fault is logged and never stops the loop."""
     def on_term(_signum, _frame):
         raise _Stop()
 
@@ -487,12 +573,26 @@ def run(vehicle: Vehicle, link: HilSocket, pollers: Sequence[Callable[[], None]]
                 if startup_timeout_s > 0.0 and now - start > startup_timeout_s:
                     vehicle.log(f"no simulator frames within {startup_timeout_s:g} s; exiting")
                     return EXIT_NO_SIMULATOR
-            data = link.recv(recv_timeout_s)
+            wait_s = recv_timeout_s
+            for g in gcs:
+                wait_s = min(wait_s, max(0.0, g.next_deadline_s() - now))
+            gcs_sockets = [s for g in gcs for s in g.sockets]
+            try:
+                readable = select.select([link, *gcs_sockets], [], [], wait_s)[0]
+            except InterruptedError:
+                readable = []
+            received = False
+            if link in readable:
+                for _ in range(_HIL_BURST):
+                    data = link.recv_nowait()
+                    if data is None:
+                        break
+                    received = True
+                    reply = vehicle.handle_datagram(data)
+                    if reply is not None:
+                        link.send(reply)
             now = monotonic()
-            if data is not None:
-                reply = vehicle.handle_datagram(data)
-                if reply is not None:
-                    link.send(reply)
+            if received:
                 last_rx = now
             elif vehicle.started:
                 timeout = vehicle.params.get("LINK_TIMEOUT_S")
@@ -500,11 +600,11 @@ def run(vehicle: Vehicle, link: HilSocket, pollers: Sequence[Callable[[], None]]
                     vehicle.log(f"simulator link lost (no datagram for {timeout:g} s)")
                     vehicle.fail_safe("simulator link lost")
                     return EXIT_LINK_LOST
+            for g in gcs:
+                if now >= g.next_deadline_s() or any(s in readable for s in g.sockets):
+                    _guarded(vehicle, lambda: g.poll(now))
             for poll in pollers:
-                try:
-                    poll()
-                except Exception as exc:  # a GCS fault must not stop the HIL loop
-                    vehicle.log(f"GCS poll error: {type(exc).__name__}: {exc}")
+                _guarded(vehicle, poll)
         vehicle.fail_safe("stopped")
         return EXIT_OK
     except KeyboardInterrupt:
@@ -516,3 +616,12 @@ def run(vehicle: Vehicle, link: HilSocket, pollers: Sequence[Callable[[], None]]
     finally:
         if main_thread:
             signal.signal(signal.SIGTERM, old_term)
+
+
+def _guarded(vehicle: Vehicle, call: Callable[[], None]) -> None:
+    try:
+        call()
+    except (KeyboardInterrupt, _Stop):
+        raise
+    except Exception as exc:  # a GCS fault must not stop the HIL loop
+        vehicle.log(f"GCS poll error: {type(exc).__name__}: {exc}")

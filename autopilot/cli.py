@@ -1,7 +1,7 @@
 """``auv-autopilot`` / ``python -m autopilot``: the autopilot process.
 
-    python -m autopilot --hil udp:127.0.0.1:4560 --mission FILE --auto-arm \\
-        --max-rpm R --fin-max-deg D [--truth] [--param NAME=VALUE ...]
+    python -m autopilot --hil udp:127.0.0.1:4560 --mission FILE(.csv|.plan) --auto-arm \\
+        --max-rpm R --fin-max-deg D [--truth] [--param NAME=VALUE ...] [--gcs ENDPOINT ...]
 
 Bad flags, files and parameters give one line on stderr and exit code 2.
 """
@@ -14,6 +14,9 @@ import sys
 from typing import Sequence
 
 from autopilot.events import EventMission, MissionFileError, load_event_file, with_duration
+from autopilot.gcs.plan import PlanError, load_plan
+from autopilot.gcs.transport import DEFAULT_ENDPOINTS, EndpointError, parse_endpoint
+from autopilot.gcs.waypoints import MissionItem, MissionItemError, validate_mission
 from autopilot.hil_link import DEFAULT_HIL, HilAddressError, HilSocket, parse_address
 from autopilot.params import DEFAULT_SPECS, ParamError, ParameterStore, parse_assignment
 
@@ -64,7 +67,8 @@ def _origin(text: str) -> tuple[float, float]:
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog=PROG, description="auv-sitl PID autopilot (MAVLink HIL client)")
     p.add_argument("--hil", default=DEFAULT_HIL, help=f"simulator address (default {DEFAULT_HIL})")
-    p.add_argument("--mission", metavar="FILE", help="closed- or open-loop event file (CSV)")
+    p.add_argument("--mission", metavar="FILE",
+                   help="closed- or open-loop event file (CSV), or a QGroundControl .plan")
     p.add_argument("--auto-arm", action="store_true",
                    help="arm and start the mission on the first sensor frame")
     p.add_argument("--max-rpm", type=_positive, metavar="R", help="vehicle max rpm (MAX_RPM)")
@@ -79,14 +83,36 @@ def build_parser() -> argparse.ArgumentParser:
                    help="geodetic origin of NED (default: first GPS fix)")
     p.add_argument("--startup-timeout", type=_non_negative, default=60.0, metavar="S",
                    help="exit 4 if no simulator frame within S wall seconds (0 = wait forever)")
+    p.add_argument("--gcs", action="append", metavar="ENDPOINT",
+                   help="ground-control endpoint udpout:HOST:PORT or udpin:HOST:PORT (repeatable; "
+                        f"default {' and '.join(DEFAULT_ENDPOINTS)}; 'none' disables)")
     p.add_argument("--list-params", action="store_true", help="print the parameter table and exit")
     return p
 
 
-def configure(argv: Sequence[str]) -> tuple[argparse.Namespace, ParameterStore, EventMission | None]:
-    """Parse flags into (args, parameter store, mission); raises _UsageError/ValueError (one line)."""
+def gcs_endpoints(values: Sequence[str] | None) -> tuple[str, ...]:
+    """The --gcs values (checked), the defaults when none given, () for 'none'."""
+    if not values:
+        return tuple(DEFAULT_ENDPOINTS)
+    if any(v.strip().lower() == "none" for v in values):
+        if len(values) > 1:
+            raise _UsageError("--gcs none cannot be combined with other --gcs endpoints")
+        return ()
+    for v in values:
+        try:
+            parse_endpoint(v)
+        except EndpointError as exc:
+            raise _UsageError(f"--gcs {v!r}: {exc}") from None
+    return tuple(values)
+
+
+def configure(argv: Sequence[str]) -> tuple[argparse.Namespace, ParameterStore, EventMission | None,
+                                             tuple[MissionItem, ...]]:
+    """Parse flags into (args, parameter store, event mission, waypoint items); raises
+    _UsageError/ValueError with one line."""
     args = build_parser().parse_args(list(argv))
     parse_address(args.hil)
+    args.gcs = gcs_endpoints(args.gcs)
     overrides: dict[str, float] = {}
     for text in args.param:
         name, value = parse_assignment(text)
@@ -99,14 +125,25 @@ def configure(argv: Sequence[str]) -> tuple[argparse.Namespace, ParameterStore, 
         overrides["EST_TRUTH"] = 1.0
     params = ParameterStore(DEFAULT_SPECS, overrides)
     mission = None
-    if args.mission:
+    items: tuple[MissionItem, ...] = ()
+    if args.mission and args.mission.lower().endswith(".plan"):
+        plan = load_plan(args.mission)
+        try:
+            items = validate_mission(plan.items)
+        except MissionItemError as exc:
+            raise _UsageError(f"{args.mission}: mission.items[{exc.seq}]: {exc.reason}") from None
+        if not items:
+            raise _UsageError(f"{args.mission}: the plan has no mission items")
+        if args.duration is not None:
+            raise _UsageError("--duration applies to event files, not .plan missions")
+    elif args.mission:
         mission = load_event_file(args.mission, max_rpm=params.get("MAX_RPM"),
                                   fin_max_deg=params.get("FIN_MAX_DEG"))
         if args.duration is not None:
             mission = with_duration(mission, args.duration)
     elif args.auto_arm:
         raise _UsageError("--auto-arm needs --mission FILE")
-    return args, params, mission
+    return args, params, mission, items
 
 
 def main(argv: Sequence[str] | None = None) -> int:
@@ -114,8 +151,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from autopilot.app import EXIT_SIGINT, Vehicle, run
 
     try:
-        args, params, mission = configure(sys.argv[1:] if argv is None else argv)
-    except (_UsageError, ParamError, MissionFileError, HilAddressError) as exc:
+        args, params, mission, items = configure(sys.argv[1:] if argv is None else argv)
+    except (_UsageError, ParamError, MissionFileError, HilAddressError, PlanError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except KeyboardInterrupt:
@@ -135,12 +172,22 @@ def main(argv: Sequence[str] | None = None) -> int:
     except (HilAddressError, OSError) as exc:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
-    vehicle = Vehicle(params, mission, auto_arm=args.auto_arm, origin=args.origin)
+    vehicle = Vehicle(params, mission, auto_arm=args.auto_arm, origin=args.origin, waypoints=items)
+    gcs_links = []
     try:
-        return run(vehicle, link, startup_timeout_s=args.startup_timeout)
+        if args.gcs:
+            from autopilot.gcs import GcsLink
+            try:
+                gcs_links.append(GcsLink(vehicle, args.gcs))
+            except (EndpointError, OSError) as exc:
+                print(f"{PROG}: error: --gcs: {exc}", file=sys.stderr)
+                return EXIT_USAGE
+        return run(vehicle, link, startup_timeout_s=args.startup_timeout, gcs=gcs_links)
     except KeyboardInterrupt:
         return EXIT_SIGINT
     finally:
+        for g in gcs_links:
+            g.close()
         link.close()
 
 

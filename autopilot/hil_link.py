@@ -189,5 +189,16 @@ class HilSocket:
         except (socket.timeout, ConnectionRefusedError, InterruptedError):
             return None
 
+    def fileno(self) -> int:
+        """For ``select``."""
+        return self.sock.fileno()
+
+    def recv_nowait(self) -> bytes | None:
+        """One pending datagram, or None at once (nothing pending, or an ICMP 'refused')."""
+        try:
+            return self.sock.recv(65535, socket.MSG_DONTWAIT)
+        except (BlockingIOError, ConnectionRefusedError, InterruptedError):
+            return None
+
     def close(self) -> None:
         self.sock.close()

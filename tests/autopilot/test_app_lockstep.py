@@ -16,6 +16,8 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from autopilot.app import Vehicle, run
 from autopilot.events import parse_event_text
+from autopilot.gcs.interface import MISSION_STATE_ACTIVE, MISSION_STATE_COMPLETE
+from autopilot.gcs.waypoints import MissionItem
 from autopilot.hil_link import HilSocket, parse_address, HilAddressError
 from autopilot.params import DEFAULT_SPECS, ParameterStore
 from autopilot.status_layout import AP_STATUS_FIELDS, AP_STATUS_LEN, FIELD_INDEX
@@ -155,7 +157,7 @@ def test_disarmed_reply_echoes_time_zero_controls_and_duplicate_identical(harnes
     assert abs(data[FIELD_INDEX["est_depth_m"]] - 5.0) < 0.01
     raw2, _ = sim.exchange(step)
     assert raw2 == raw1  # idempotent: cached bytes, estimator not run twice
-    assert vehicle.snapshot().time_usec == 300_000
+    assert vehicle.snapshot().time_boot_ms == 300
 
 
 def test_armed_mission_nonzero_rpm_and_nose_down(harness):
@@ -173,7 +175,8 @@ def test_armed_mission_nonzero_rpm_and_nose_down(harness):
     assert data[FIELD_INDEX["target_depth_m"]] == 25.0
     assert data[FIELD_INDEX["elevator_cmd_rad"]] < 0.0
     snap = vehicle.snapshot()
-    assert snap.armed and snap.mission_state == "running" and snap.target_rpm == 880.0
+    assert snap.armed and vehicle.mission_state == "running" and snap.rpm == 880.0
+    assert snap.mission_state == MISSION_STATE_ACTIVE and snap.custom_mode == 3
 
 
 def test_control_at_1hz_and_mission_complete_flag(harness):
@@ -208,28 +211,76 @@ def test_gcs_facade_arm_mode_and_params(harness):
     ok, msg = vehicle.set_mode(3)
     assert not ok and "no mission" in msg
     assert vehicle.set_mode(42)[0] is False
-    assert vehicle.arm(True) == (True, "armed")
+    assert vehicle.arm(True, False) == (True, "armed")
     assert vehicle.set_mode(2) == (True, "mode ALT_HOLD")
     vehicle.params.set("CRUISE_RPM", 600.0)
     _, msgs = sim.exchange(sim.step_bytes(1_000_000, depth_m=8.0))
     ctl = msgs["HIL_ACTUATOR_CONTROLS"]
     assert abs(ctl.controls[0] - 600.0 / 1500.0) < 1e-6  # new parameter applied at this step
     assert status(msgs)[FIELD_INDEX["target_depth_m"]] == pytest.approx(8.0, abs=0.01)
-    assert vehicle.arm(False)[0]
+    assert vehicle.arm(False, False)[0]
     _, msgs = sim.exchange(sim.step_bytes(2_000_000, depth_m=8.0))
     assert list(msgs["HIL_ACTUATOR_CONTROLS"].controls) == [0.0] * 16
+
+
+def _wp(seq, lat, lon, depth_m, **kw):
+    return MissionItem(seq=seq, frame=6, command=16, x=round(lat * 1e7), y=round(lon * 1e7), z=-depth_m, **kw)
 
 
 def test_waypoint_mission_via_facade(harness):
     sim, vehicle, _ = harness(EST_TRUTH=0.0)
     sim.exchange(sim.step_bytes(0))
-    from autopilot.app import WaypointItem
-    assert vehicle.start_mission()[0] is False
-    ok, _ = vehicle.load_waypoint_mission([WaypointItem(47.0, -122.0, 10.0)])
-    assert ok
-    ok, msg = vehicle.start_mission()
+    assert vehicle.start_mission(0, -1)[0] is False
+    ok, _ = vehicle.set_mission([_wp(0, 47.0, -122.0, 10.0)])
+    assert ok and len(vehicle.mission_items()) == 1
+    ok, msg = vehicle.start_mission(0, 0)
     assert not ok and "origin" in msg  # no GPS fix and no --origin
-    assert vehicle.load_waypoint_mission([WaypointItem(47.0, -122.0, -1.0)])[0] is False
+    ok, msg = vehicle.set_mission([_wp(0, 47.0, -122.0, -1.0)])   # altitude +1: above the surface
+    assert not ok and "item 0" in msg
+    assert len(vehicle.mission_items()) == 1                         # the old mission stays
+    assert vehicle.set_current_item(3)[0] is False
+    assert vehicle.set_mission([])[0] and vehicle.snapshot().mission_state == 1
+
+
+def test_waypoint_mission_flies_reaches_and_completes(harness):
+    """Two waypoints 20 m north then 20 m east (truth from a fake HIL_STATE_QUATERNION); the fake
+    vehicle is moved onto each waypoint and the mission reports reached items and completes."""
+    sim, vehicle, _ = harness(EST_TRUTH=1.0, WP_DEPTH_TOL_M=1.0)
+    lat0, lon0 = 47.6, -122.3
+    dlat = 20.0 / 111_200.0
+    dlon = 20.0 / (111_200.0 * 0.674)
+    items = [_wp(0, lat0 + dlat, lon0, 4.0), _wp(1, lat0 + dlat, lon0 + dlon, 6.0)]
+    assert vehicle.set_mission(items)[0]
+
+    def step(k, north, east, depth):
+        lat, lon = lat0 + north / 111_200.0, lon0 + east / (111_200.0 * 0.674)
+        truth = sim.mav.hil_state_quaternion_encode(
+            k * 100_000, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, round(lat * 1e7), round(lon * 1e7),
+            round(-depth * 1000), 200, 0, 0, 0, 0, 0, 0, 0).pack(sim.mav)
+        _, msgs = sim.exchange(truth + sim.step_bytes(k * 100_000, depth_m=depth))
+        return msgs
+
+    step(0, 0.0, 0.0, 0.0)
+    assert vehicle.arm(True, False)[0] and vehicle.start_mission(0, 1)[0]
+    msgs = step(10, 0.0, 0.0, 0.0)
+    data = status(msgs)
+    assert data[FIELD_INDEX["mode"]] == 3.0 and data[FIELD_INDEX["target_depth_m"]] == pytest.approx(4.0)
+    assert abs(data[FIELD_INDEX["target_heading_rad"]]) < 0.05          # north, toward item 0
+    assert vehicle.snapshot().mission_reached_seq == -1
+    step(20, 19.0, 0.0, 1.0)                      # inside the radius but 3 m too shallow: not yet
+    assert vehicle.snapshot().mission_reached_seq == -1
+    msgs = step(30, 19.0, 0.5, 4.2)
+    snap = vehicle.snapshot()
+    assert snap.mission_reached_seq == 0 and snap.mission_seq == 1
+    assert status(msgs)[FIELD_INDEX["target_depth_m"]] == pytest.approx(6.0)
+    msgs = step(40, 20.0, 19.0, 6.5)
+    snap = vehicle.snapshot()
+    assert snap.mission_reached_seq == 1 and snap.mission_state == MISSION_STATE_COMPLETE
+    assert status(msgs)[48] == 1.0 and status(msgs)[FIELD_INDEX["rpm_cmd"]] == 0.0
+    texts = [t.text for t in snap.status_texts]
+    assert any("Reached item #0" in t for t in texts) and any("mission complete" in t for t in texts)
+    seqs = [t.seq for t in snap.status_texts]
+    assert seqs == sorted(seqs) and len(set(seqs)) == len(seqs)
 
 
 def test_status_layout_matches_simulator_mirror():
