@@ -5,21 +5,32 @@ Every function returns a body-frame wrench ``[X, Y, Z, K, M, N]`` (N, N·m) abou
 water (``nu_r = nu − [R_nbᵀ v_current; 0]``). Deviations from the paper are listed in
 docs/physics.md; the ones that change behaviour are vehicle-file options.
 
-3-vectors are handled as plain floats: for this size pure-Python arithmetic is faster than numpy.
+Each group has a float core (``*_f``: plain floats in, a 6-tuple out, vehicle constants from
+:mod:`sitl.flatparams`) that the equations of motion call, and a numpy wrapper with the public
+signature; both are the same arithmetic (docs/performance.md).
 """
 
 from __future__ import annotations
 
 import math
+from bisect import bisect_right
 
 import numpy as np
 
 from sitl.environment import Environment
+from sitl.flatparams import FlatParams, flat
 from sitl.params import FIN_TABLE_STEP_RAD, VehicleParams
+
+Wrench = tuple[float, float, float, float, float, float]
+ZERO_WRENCH: Wrench = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
 
 
 def _cross(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> tuple[float, float, float]:
     return a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0
+
+
+def _floats(a: np.ndarray) -> list[float]:
+    return np.asarray(a, dtype=float).reshape(-1).tolist()
 
 
 # --- 3.1 hydrostatics ---------------------------------------------------------------------------
@@ -37,30 +48,36 @@ def submerged_fraction(depth_m: float, hull_radius_m: float) -> float:
     return min(max(area / (math.pi * R * R), 0.0), 1.0)
 
 
+def hydrostatics_f(k0: float, k1: float, k2: float, depth_m: float, fp: FlatParams) -> Wrench:
+    """F_H from the NED down axis in body (k = R_nbᵀ e3 = row 2 of R_nb); see :func:`hydrostatics`."""
+    W = fp.weight_n
+    B = fp.buoyancy_n * submerged_fraction(depth_m, fp.hull_radius_m)
+    f0, f1, f2 = W * k0, W * k1, W * k2
+    b0, b1, b2 = -B * k0, -B * k1, -B * k2
+    g0, g1, g2 = fp.r_g_m
+    c0, c1, c2 = fp.r_b_m
+    return (f0 + b0, f1 + b1, f2 + b2,
+            (g1 * f2 - g2 * f1) + (c1 * b2 - c2 * b1),
+            (g2 * f0 - g0 * f2) + (c2 * b0 - c0 * b2),
+            (g0 * f1 - g1 * f0) + (c0 * b1 - c1 * b0))
+
+
 def hydrostatics(R_nb: np.ndarray, depth_m: float, params: VehicleParams) -> np.ndarray:
     """F_H (paper §3.1, Eq. 5-6): weight at the CG, buoyancy at the CB, rotated into the body.
 
     Buoyancy scales with the submerged fraction of the hull, so the vehicle floats at the surface
     instead of flying out of the water (docs/physics.md "free surface")."""
-    k0, k1, k2 = R_nb[2, 0], R_nb[2, 1], R_nb[2, 2]  # NED down axis in body = R_nbᵀ e3
-    W = params.weight_n
-    B = params.buoyancy_n * submerged_fraction(depth_m, params.hull_radius_m)
-    fg = (W * k0, W * k1, W * k2)
-    fb = (-B * k0, -B * k1, -B * k2)
-    g0, g1, g2 = params.r_g_m
-    b0, b1, b2 = params.r_b_m
-    tg = _cross(g0, g1, g2, *fg)
-    tb = _cross(b0, b1, b2, *fb)
-    return np.array([fg[0] + fb[0], fg[1] + fb[1], fg[2] + fb[2], tg[0] + tb[0], tg[1] + tb[1], tg[2] + tb[2]])
+    k0, k1, k2 = _floats(R_nb[2])
+    return np.array(hydrostatics_f(k0, k1, k2, float(depth_m), flat(params)))
 
 
 # --- 3.2 fins -----------------------------------------------------------------------------------
 
-def _coeffs(alpha: float, params: VehicleParams) -> tuple[float, float]:
+def fin_coefficients(alpha: float, fp: FlatParams) -> tuple[float, float]:
     """Fin (C_L, C_D) at angle of attack α (rad): C_L odd, C_D even, held beyond the table.
-    Looks up the resampled table of :class:`sitl.params.FinAero` (C_L includes the 3-D factor)."""
-    aero = params.fin_aero
-    cl_t, cd_t = aero.dense_cl, aero.dense_cd  # type: ignore[attr-defined]
+    Looks up the resampled table of :class:`sitl.params.FinAero` (C_L includes the 3-D factor).
+    (`fin_forces_f` inlines this lookup.)"""
+    cl_t, cd_t = fp.fin_cl, fp.fin_cd
     x = abs(alpha) / FIN_TABLE_STEP_RAD
     i = int(x)
     if i >= len(cl_t) - 1:
@@ -73,6 +90,67 @@ def _coeffs(alpha: float, params: VehicleParams) -> tuple[float, float]:
 
 
 FIN_SURFACE_BAND_M = 0.05  # a fin's lift fades from full to zero as its centre of pressure rises through ±5 cm of the surface
+
+
+def fin_forces_f(u: float, v: float, w: float, p: float, q: float, r: float, fin_rad: list[float],
+                 fp: FlatParams, rho_kg_m3: float, k0: float, k1: float, k2: float, depth_m: float) -> Wrench:
+    """F_F from floats (ν_r, four deflections, k = row 2 of R_nb, depth); see :func:`fin_forces`."""
+    local = fp.fin_local_inflow
+    paper_lift = fp.fin_paper_lift
+    near_surface = depth_m < 1.0
+    cl_t, cd_t = fp.fin_cl, fp.fin_cd
+    last = len(cl_t) - 1
+    half_rho = 0.5 * rho_kg_m3
+    atan2, sqrt = math.atan2, math.sqrt
+    X = Y = Z = K = M = N = 0.0
+    for (rx, ry, rz, n1, n2, area), delta in zip(fp.fins, fin_rad):
+        if local:
+            vx = u + (q * rz - r * ry)
+            vn = (v + (r * rx - p * rz)) * n1 + (w + (p * ry - q * rx)) * n2
+            V2 = vx * vx + vn * vn
+            if V2 == 0.0:
+                continue
+            alpha = delta - atan2(vn, vx)
+            V = sqrt(V2)
+            sg, cg = vn / V, vx / V  # sin, cos of the inflow angle γ
+        else:
+            V2 = u * u
+            if V2 == 0.0:
+                continue
+            alpha = delta
+            sg, cg = 0.0, 1.0
+        xi = (alpha if alpha >= 0 else -alpha) / FIN_TABLE_STEP_RAD
+        i = int(xi)
+        if i >= last:
+            cl, cd = cl_t[last], cd_t[last]
+        else:
+            f = xi - i
+            cl = cl_t[i] + f * (cl_t[i + 1] - cl_t[i])
+            cd = cd_t[i] + f * (cd_t[i + 1] - cd_t[i])
+        if alpha < 0:
+            cl = -cl
+        qA = half_rho * V2 * area
+        if near_surface:  # is this fin in the water?
+            fin_depth = depth_m + k0 * rx + k1 * ry + k2 * rz
+            wet = (fin_depth + FIN_SURFACE_BAND_M) / (2.0 * FIN_SURFACE_BAND_M)
+            if wet <= 0.0:
+                continue
+            if wet < 1.0:
+                qA *= wet
+        if paper_lift:
+            qA *= abs(math.sin(alpha))
+        L, D = qA * cl, qA * cd
+        # lift direction l = −sinγ x̂ + cosγ n, drag along −(cosγ x̂ + sinγ n)
+        fx = -L * sg - D * cg
+        fn = L * cg - D * sg
+        fy, fz = fn * n1, fn * n2
+        X += fx
+        Y += fy
+        Z += fz
+        K += ry * fz - rz * fy
+        M += rz * fx - rx * fz
+        N += rx * fy - ry * fx
+    return X, Y, Z, K, M, N
 
 
 def fin_forces(nu_r: np.ndarray, fin_rad: np.ndarray, params: VehicleParams, rho_kg_m3: float,
@@ -92,79 +170,57 @@ def fin_forces(nu_r: np.ndarray, fin_rad: np.ndarray, params: VehicleParams, rho
     A fin whose centre of pressure is out of the water (given ``R_nb`` and ``depth_m``) makes no
     force; across a ±5 cm band around the surface its force fades linearly.
     """
-    aero = params.fin_aero
-    local = aero.inflow == "local"
-    paper_lift = aero.lift_model == "paper"
-    u, v, w, p, q, r = nu_r
-    X = Y = Z = K = M = N = 0.0
-    for i, fin in enumerate(params.fins):
-        rx, ry, rz = fin.position_m
-        n0, n1, n2 = fin.lift_axis  # n0 == 0 (validated)
-        if local:
-            c = _cross(p, q, r, rx, ry, rz)
-            vx, vy, vz = u + c[0], v + c[1], w + c[2]
-            vn = vy * n1 + vz * n2
-            V2 = vx * vx + vn * vn
-            if V2 == 0.0:
-                continue
-            gamma = math.atan2(vn, vx)
-            alpha = fin_rad[i] - gamma
-            sg, cg = math.sin(gamma), math.cos(gamma)
-        else:
-            V2 = u * u
-            if V2 == 0.0:
-                continue
-            alpha = fin_rad[i]
-            sg, cg = 0.0, 1.0
-        cl, cd = _coeffs(alpha, params)
-        qA = 0.5 * rho_kg_m3 * V2 * fin.area_m2
-        if depth_m < 1.0:  # near the surface: is this fin in the water?
-            fin_depth = depth_m + R_nb[2, 0] * rx + R_nb[2, 1] * ry + R_nb[2, 2] * rz
-            wet = (fin_depth + FIN_SURFACE_BAND_M) / (2.0 * FIN_SURFACE_BAND_M)
-            if wet <= 0.0:
-                continue
-            if wet < 1.0:
-                qA *= wet
-        if paper_lift:
-            qA *= abs(math.sin(alpha))
-        L, D = qA * cl, qA * cd
-        # lift direction l = −sinγ x̂ + cosγ n, drag along −(cosγ x̂ + sinγ n)
-        fx = -L * sg - D * cg
-        fn = L * cg - D * sg
-        fy, fz = fn * n1, fn * n2
-        t = _cross(rx, ry, rz, fx, fy, fz)
-        X += fx
-        Y += fy
-        Z += fz
-        K += t[0]
-        M += t[1]
-        N += t[2]
-    return np.array([X, Y, Z, K, M, N])
+    k0, k1, k2 = (0.0, 0.0, 1.0) if R_nb is None else _floats(R_nb[2])
+    u, v, w, p, q, r = _floats(nu_r)
+    return np.array(fin_forces_f(u, v, w, p, q, r, _floats(fin_rad), flat(params), float(rho_kg_m3),
+                                 k0, k1, k2, float(depth_m)))
 
 
 # --- 3.3 propeller ------------------------------------------------------------------------------
 
+def thrust_f(rpm: float, speed_m_s: float, fp: FlatParams) -> float:
+    """Bilinear thrust (N) over (RPM, through-water speed), clamped at the table edges."""
+    rg, sg, T = fp.rpm_grid, fp.speed_grid_m_s, fp.thrust_n
+    rpm = rg[0] if rpm < rg[0] else (rg[-1] if rpm > rg[-1] else rpm)
+    s = sg[0] if speed_m_s < sg[0] else (sg[-1] if speed_m_s > sg[-1] else speed_m_s)
+    i = bisect_right(rg, rpm) - 1
+    if i > len(rg) - 2:
+        i = len(rg) - 2
+    j = bisect_right(sg, s) - 1
+    if j > len(sg) - 2:
+        j = len(sg) - 2
+    fr = (rpm - rg[i]) / (rg[i + 1] - rg[i])
+    fs = (s - sg[j]) / (sg[j + 1] - sg[j])
+    Ti, Ti1 = T[i], T[i + 1]
+    return (1 - fr) * ((1 - fs) * Ti[j] + fs * Ti[j + 1]) + fr * ((1 - fs) * Ti1[j] + fs * Ti1[j + 1])
+
+
 def propeller_thrust_n(rpm: float, speed_m_s: float, params: VehicleParams) -> float:
     """Thrust (N, +X body) from the vehicle's 2-D table over RPM and through-water speed,
     bilinear, clamped at the table edges."""
-    pr = params.propeller
-    rg, sg, T = pr.rpm_grid, pr.speed_grid_m_s, pr.thrust_n
-    rpm = min(max(rpm, rg[0]), rg[-1])
-    s = min(max(speed_m_s, sg[0]), sg[-1])
-    i = min(int(np.searchsorted(rg, rpm, side="right")) - 1, len(rg) - 2)
-    j = min(int(np.searchsorted(sg, s, side="right")) - 1, len(sg) - 2)
-    fr = (rpm - rg[i]) / (rg[i + 1] - rg[i])
-    fs = (s - sg[j]) / (sg[j + 1] - sg[j])
-    return float((1 - fr) * ((1 - fs) * T[i, j] + fs * T[i, j + 1]) + fr * ((1 - fs) * T[i + 1, j] + fs * T[i + 1, j + 1]))
+    return thrust_f(float(rpm), float(speed_m_s), flat(params))
+
+
+def propeller_f(rpm: float, u_r_m_s: float, fp: FlatParams) -> Wrench:
+    return thrust_f(rpm, u_r_m_s, fp), 0.0, 0.0, fp.roll_torque_nm_per_rpm * rpm, 0.0, 0.0
 
 
 def propeller(rpm: float, u_r_m_s: float, params: VehicleParams) -> np.ndarray:
     """F_P (paper §3.3): thrust along +X at the shaft, roll torque proportional to RPM."""
-    return np.array([propeller_thrust_n(rpm, u_r_m_s, params), 0.0, 0.0,
-                     params.propeller.roll_torque_nm_per_rpm * rpm, 0.0, 0.0])
+    return np.array(propeller_f(float(rpm), float(u_r_m_s), flat(params)))
 
 
 # --- 3.4 damping --------------------------------------------------------------------------------
+
+def damping_f(u: float, v: float, w: float, p: float, q: float, r: float, fp: FlatParams) -> Wrench:
+    """F_D from floats ν_r; see :func:`damping`."""
+    dq = fp.damping_quadratic(u * abs(u), v * abs(v), w * abs(w), p * abs(p), q * abs(q), r * abs(r))
+    dl = fp.damping_linear(u, v, w, p, q, r)
+    c, xcp = fp.body_lift_kg_m * abs(u), fp.body_lift_x_cp_m
+    fy, fz = c * (v + xcp * r), c * (w - xcp * q)
+    return (dq[0] + dl[0], (dq[1] + dl[1]) + fy, (dq[2] + dl[2]) + fz, dq[3] + dl[3],
+            (dq[4] + dl[4]) - xcp * fz, (dq[5] + dl[5]) + xcp * fy)
+
 
 def damping(nu_r: np.ndarray, params: VehicleParams) -> np.ndarray:
     """F_D = D_q·(ν_r∘|ν_r|) + D_l·ν_r (paper §3.4), plus hull lift.
@@ -172,15 +228,7 @@ def damping(nu_r: np.ndarray, params: VehicleParams) -> np.ndarray:
     Hull (body) lift is a cross-flow force at the hull's centre of pressure x_cp,
     ``F = Y_uvl·|u|·(v + x_cp r, w − x_cp q)``; written at x_cp it never does positive work.
     It stands in for the speed-scheduled Y_uv, Z_uw, M_uw, N_uv terms of Prestero (2001)."""
-    F = params.D_q @ (nu_r * np.abs(nu_r)) + params.D_l @ nu_r
-    u, v, w, p, q, r = nu_r
-    c, xcp = params.body_lift_kg_m * abs(u), params.body_lift_x_cp_m
-    fy, fz = c * (v + xcp * r), c * (w - xcp * q)
-    F[1] += fy
-    F[2] += fz
-    F[4] -= xcp * fz
-    F[5] += xcp * fy
-    return F
+    return np.array(damping_f(*_floats(nu_r), flat(params)))
 
 
 # --- 3.5 Coriolis and centripetal ---------------------------------------------------------------
@@ -201,15 +249,34 @@ def coriolis_matrix(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
     return C
 
 
+def _c_times_nu(m: tuple[float, ...], u: float, v: float, w: float, p: float, q: float, r: float) -> Wrench:
+    """C(ν)·ν from the momenta m = M·ν: [ω×a; v×a + ω×b] with a = m[:3], b = m[3:]."""
+    a0, a1, a2, b0, b1, b2 = m
+    return (q * a2 - r * a1, r * a0 - p * a2, p * a1 - q * a0,
+            (v * a2 - w * a1) + (q * b2 - r * b1),
+            (w * a0 - u * a2) + (r * b0 - p * b2),
+            (u * a1 - v * a0) + (p * b1 - q * b0))
+
+
 def coriolis_times_nu(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
     """C(ν)·ν without building C: [ω×a; v×a + ω×b] with a, b the momenta of M (symmetric)."""
-    a = M[:3] @ nu
-    b = M[3:] @ nu
-    u, v, w, p, q, r = nu
-    t = _cross(p, q, r, a[0], a[1], a[2])
-    s1 = _cross(u, v, w, a[0], a[1], a[2])
-    s2 = _cross(p, q, r, b[0], b[1], b[2])
-    return np.array([t[0], t[1], t[2], s1[0] + s2[0], s1[1] + s2[1], s1[2] + s2[2]])
+    nu_f = _floats(nu)
+    return np.array(_c_times_nu(tuple(_floats(np.asarray(M, dtype=float) @ nu)), *nu_f))
+
+
+def coriolis_f(nu: tuple[float, ...], nu_r: tuple[float, ...] | None,
+               vc_dot_body: tuple[float, float, float] | None, fp: FlatParams) -> Wrench:
+    """F_C from floats; ``nu_r`` None means ν_r = ν (no current). See :func:`coriolis`."""
+    if nu_r is None:
+        c = _c_times_nu(fp.momentum_total(*nu), *nu)
+        return -c[0], -c[1], -c[2], -c[3], -c[4], -c[5]
+    c = _c_times_nu(fp.momentum_rb(*nu), *nu)
+    d = _c_times_nu(fp.momentum_a(*nu_r), *nu_r)
+    F = [-a - b for a, b in zip(c, d)]
+    if vc_dot_body is not None:
+        e = fp.added_mass_linear(*vc_dot_body)
+        F = [a + b for a, b in zip(F, e)]
+    return tuple(F)  # type: ignore[return-value]
 
 
 def coriolis(nu: np.ndarray, nu_r: np.ndarray, vc_dot_body: np.ndarray | None, params: VehicleParams) -> np.ndarray:
@@ -217,28 +284,35 @@ def coriolis(nu: np.ndarray, nu_r: np.ndarray, vc_dot_body: np.ndarray | None, p
 
     With a current, the added mass is accelerated relative to the water: ``vc_dot_body`` is the
     rate of change of the current velocity seen in the body frame, entering as −M_A[:, :3]·(−v̇_c)."""
-    F = -coriolis_times_nu(params.M_rb, nu)
-    if nu_r is nu:
-        F -= coriolis_times_nu(params.M_a, nu)
-    else:
-        F -= coriolis_times_nu(params.M_a, nu_r)
-    if vc_dot_body is not None:
-        F += params.M_a[:, :3] @ vc_dot_body
-    return F
+    nu_f = tuple(_floats(nu))
+    nu_r_f = None if nu_r is nu else tuple(_floats(nu_r))
+    vc = None if vc_dot_body is None else tuple(_floats(vc_dot_body))
+    if nu_r_f is None and vc is not None:
+        nu_r_f = nu_f
+    return np.array(coriolis_f(nu_f, nu_r_f, vc, flat(params)))  # type: ignore[arg-type]
 
 
 # --- seafloor -----------------------------------------------------------------------------------
+
+def seafloor_contact_f(R: tuple[float, ...], depth_m: float, vn: float, ve: float, vd: float, fp: FlatParams,
+                       seafloor_depth_m: float) -> Wrench | None:
+    """Contact wrench from floats (R row-major 9-tuple, NED velocity); see :func:`seafloor_contact`."""
+    pen = depth_m + fp.hull_radius_m - seafloor_depth_m
+    if pen <= 0.0:
+        return None
+    fz = -(fp.contact_stiffness_n_m * pen + fp.contact_damping_n_s_m * vd)
+    fz = min(fz, 0.0)
+    c = fp.contact_friction_n_s_m
+    fn, fe = -c * vn, -c * ve
+    R00, R01, R02, R10, R11, R12, R20, R21, R22 = R
+    return (R00 * fn + R10 * fe + R20 * fz, R01 * fn + R11 * fe + R21 * fz, R02 * fn + R12 * fe + R22 * fz,
+            0.0, 0.0, 0.0)
+
 
 def seafloor_contact(R_nb: np.ndarray, depth_m: float, vel_ned: np.ndarray, params: VehicleParams,
                      env: Environment) -> np.ndarray | None:
     """A one-sided spring-damper with viscous friction when the hull touches the seafloor; None
     when clear. Acts at the CB (no torque): a floor to rest on, not a collision model."""
-    pen = depth_m + params.hull_radius_m - env.seafloor_depth_m
-    if pen <= 0.0:
-        return None
-    fz = -(params.contact_stiffness_n_m * pen + params.contact_damping_n_s_m * vel_ned[2])
-    fz = min(fz, 0.0)
-    c = params.contact_friction_n_s_m
-    f_ned = np.array([-c * vel_ned[0], -c * vel_ned[1], fz])
-    f_b = R_nb.T @ f_ned
-    return np.array([f_b[0], f_b[1], f_b[2], 0.0, 0.0, 0.0])
+    vn, ve, vd = _floats(vel_ned)
+    F = seafloor_contact_f(tuple(_floats(R_nb)), float(depth_m), vn, ve, vd, flat(params), env.seafloor_depth_m)
+    return None if F is None else np.array(F)

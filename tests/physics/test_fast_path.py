@@ -1,0 +1,98 @@
+"""The float fast path (sitl/flatparams.py, dynamics._evaluate_flat, dynamics.step) against the
+generic integrator and straightforward numpy forms of the paper's equations."""
+
+import numpy as np
+import pytest
+
+from sitl import dynamics, forces, frames
+from sitl.environment import CurrentProfile, Environment
+from sitl.flatparams import flat, linear_map
+from sitl.integrators import rk4_step
+from sitl.params import with_fin_model
+from sitl.state import make_state
+
+ENVS = {
+    "still": Environment(),
+    "current": Environment(current=CurrentProfile((0.0, 30.0), ((0.3, -0.2, 0.0), (0.1, 0.1, 0.02)))),
+    "floor": Environment(seafloor_depth_m=10.1),
+}
+
+
+def random_states(rng, n):
+    """States across attitudes, speeds, near-surface and near-floor depths."""
+    for _ in range(n):
+        yield make_state(pos_ned_m=(rng.normal(0, 50), rng.normal(0, 50), rng.choice([0.05, 0.2, 5.0, 10.0, 20.0])),
+                         euler_rad=rng.uniform(-1.2, 1.2, 3), v_body_m_s=rng.normal(0, 1, 3) + (1.5, 0, 0),
+                         omega_body_rad_s=rng.normal(0, 0.3, 3))
+
+
+def random_inputs(rng, params):
+    return np.concatenate(([rng.uniform(-1, 1) * params.propeller.max_rpm], rng.uniform(-0.3, 0.3, 4)))
+
+
+def test_linear_map_equals_matrix_product(rng):
+    A = rng.normal(size=(6, 6)) * (rng.random((6, 6)) > 0.5)
+    A[2] = 0.0
+    x = rng.normal(size=6)
+    np.testing.assert_allclose(linear_map(A)(*x), A @ x, rtol=1e-14, atol=1e-15)
+    assert linear_map(A)(*x)[2] == 0.0
+
+
+@pytest.mark.parametrize("env_name", sorted(ENVS))
+@pytest.mark.parametrize("inflow", ["local", "deflection"])
+def test_fast_step_equals_generic_rk4_over_derivatives(vehicle, env_name, inflow, rng):
+    params, env, h = with_fin_model(vehicle, inflow=inflow), ENVS[env_name], 0.1
+    for x in random_states(rng, 10):
+        u = random_inputs(rng, params)
+        ref = rk4_step(lambda tt, xx: dynamics.derivatives(tt, xx, u, params, env), 0.0, x, h)
+        ref[3:7] /= np.linalg.norm(ref[3:7])
+        got = dynamics.step(0.0, x, u, h, params, env)
+        np.testing.assert_allclose(got, ref, rtol=0, atol=1e-12 * max(1.0, np.abs(ref).max()))
+        x_ev, ev = dynamics.step_with_evaluation(0.0, x, u, h, params, env)
+        np.testing.assert_array_equal(x_ev, got)
+        direct = dynamics.evaluate(0.0, x, u, params, env)
+        np.testing.assert_array_equal(ev.x_dot, direct.x_dot)
+        for g in dynamics.FORCE_GROUPS:
+            np.testing.assert_array_equal(getattr(ev.forces, g), getattr(direct.forces, g))
+
+
+@pytest.mark.parametrize("env_name", sorted(ENVS))
+def test_fast_evaluation_matches_the_matrix_forms(vehicle, env_name, rng):
+    """ν̇ = M⁻¹ΣF, F_D = D_q(ν∘|ν|) + D_l ν + hull lift, F_C = −C_RB(ν)ν − C_A(ν_r)ν_r (+ M_A v̇_c),
+    ṗ = R ν, q̇ = ½ q ⊗ ω, written with numpy matrices."""
+    params, env = vehicle, ENVS[env_name]
+    for x in random_states(rng, 10):
+        u = random_inputs(rng, params)
+        ev = dynamics.evaluate(0.0, x, u, params, env)
+        f = ev.forces
+        R = frames.rotation_from_quat(x[3:7])
+        nu = x[7:13]
+        nu_r = nu.copy()
+        nu_r[:3] -= R.T @ env.current.ned_at(x[2])
+        lift = np.zeros(6)
+        c, xcp = params.body_lift_kg_m * abs(nu_r[0]), params.body_lift_x_cp_m
+        lift[1], lift[2] = c * (nu_r[1] + xcp * nu_r[5]), c * (nu_r[2] - xcp * nu_r[4])
+        lift[4], lift[5] = -xcp * lift[2], xcp * lift[1]
+        D = params.D_q @ (nu_r * np.abs(nu_r)) + params.D_l @ nu_r + lift
+        np.testing.assert_allclose(f.damping, D, rtol=1e-12, atol=1e-12)
+        C = -forces.coriolis_matrix(params.M_rb, nu) @ nu - forces.coriolis_matrix(params.M_a, nu_r) @ nu_r
+        if env_name != "current":
+            np.testing.assert_allclose(f.coriolis, C, rtol=1e-10, atol=1e-10)
+        total = f.hydrostatics + f.fins + f.propeller + f.damping + f.coriolis + f.contact
+        np.testing.assert_allclose(f.total, total, rtol=1e-13, atol=1e-12)
+        np.testing.assert_allclose(ev.accel_body, params.M_inv @ f.total, rtol=1e-12, atol=1e-12)
+        np.testing.assert_allclose(ev.x_dot[:3], R @ nu[:3], rtol=1e-13, atol=1e-13)
+        np.testing.assert_allclose(ev.x_dot[3:7], frames.quat_derivative(x[3:7], nu[3:]), rtol=1e-13, atol=1e-15)
+        F_h = forces.hydrostatics(R, x[2], params)
+        np.testing.assert_array_equal(f.hydrostatics, F_h)
+        if x[2] + params.hull_radius_m > env.seafloor_depth_m:  # on the floor: it pushes up (NED), never down
+            assert np.any(f.contact != 0.0) and (R @ f.contact[:3])[2] <= 1e-12
+
+
+def test_flat_params_follow_replaced_params(etv):
+    import dataclasses
+
+    heavy = dataclasses.replace(etv, buoyancy_n=0.5 * etv.weight_n)
+    assert flat(heavy).buoyancy_n == pytest.approx(0.5 * etv.weight_n)
+    assert flat(etv).buoyancy_n == etv.buoyancy_n
+    assert flat(etv) is flat(etv)
