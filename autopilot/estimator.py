@@ -3,9 +3,12 @@
 - depth from abs_pressure: depth = (p − p0)·100 / (ρ g), p in hPa; depth rate by a first-order
   low-pass of the finite difference;
 - attitude: Mahony complementary filter on the quaternion q_nb (body FRD → NED): gyro
-  integration, corrected toward the accelerometer's "up" (specific force ≈ (0, 0, −g) body at
-  rest) and toward the tilt-compensated magnetic heading (+ declination), about the earth
-  vertical only, so the magnetometer never tilts the estimate;
+  integration, corrected toward the accelerometer's "up" and toward the tilt-compensated
+  magnetic heading (+ declination), about the earth vertical only, so the magnetometer never
+  tilts the estimate. The accelerometer reads f = v̇ + ω×v − g_b; the centripetal part ω×v is
+  removed with the gyro and the DVL (or rpm-model) velocity, v̇ with the low-passed derivative
+  of the DVL velocity (zero without a DVL), and the correction is weighted
+  down as |‖f_c‖ − g| (unmodelled v̇) and |ω| grow (:func:`accel_weight`);
 - velocity from the DVL (ODOMETRY body velocity over ground), or u = k·rpm when the DVL is stale;
 - position by dead reckoning in NED; a GPS fix (surface only) resets north/east through a
   flat-earth conversion about the origin (a parameter, or the first fix); down = depth.
@@ -43,6 +46,8 @@ WGS84_E2 = 6.69437999014e-3
 GPS_TIMEOUT_S = 2.0
 BIAS_LEARN_MAX_ERROR = 0.05  # rad: learn gyro bias only once the filter has converged
 GYRO_BIAS_MAX_RAD_S = 0.02
+BIAS_LEARN_MIN_WEIGHT = 0.9  # learn gyro bias only from a trusted accelerometer
+DVL_ACCEL_TAU_S = 0.2  # low-pass of the DVL velocity derivative (v̇ for the accelerometer)
 
 
 @dataclass(frozen=True)
@@ -109,6 +114,9 @@ class EstimatorConfig:
     depth_rate_tau_s: float = 1.0
     ahrs_kp: float = 0.5
     ahrs_ki: float = 0.01
+    accel_compensation: bool = True
+    accel_gate_fraction: float = 0.1
+    accel_rate_ref_rad_s: float = 0.35
     mag_declination_rad: float = 0.0
     dvl_timeout_s: float = 2.0
     speed_per_rpm: float = 2.0 / 880.0
@@ -120,6 +128,8 @@ class EstimatorConfig:
             raise ValueError("EstimatorConfig: water density and gravity must be > 0")
         if self.depth_rate_tau_s < 0.0 or self.ahrs_kp < 0.0 or self.ahrs_ki < 0.0:
             raise ValueError("EstimatorConfig: tau and AHRS gains must be >= 0")
+        if not (self.accel_gate_fraction > 0.0 and self.accel_rate_ref_rad_s > 0.0):
+            raise ValueError("EstimatorConfig: accel gate and rate reference must be > 0")
         if self.origin is not None:
             lat, lon = self.origin
             if not (-90.0 < lat < 90.0 and -180.0 <= lon <= 180.0):
@@ -132,6 +142,9 @@ class EstimatorConfig:
             surface_pressure_hpa=p.get("SURF_P_HPA"), water_density_kg_m3=p.get("WATER_RHO"),
             gravity_m_s2=p.get("GRAVITY"), depth_rate_tau_s=p.get("DRATE_TAU_S"),
             ahrs_kp=p.get("AHRS_KP"), ahrs_ki=p.get("AHRS_KI"),
+            accel_compensation=p.get("AHRS_ACC_COMP") >= 0.5,
+            accel_gate_fraction=p.get("AHRS_ACC_GATE"),
+            accel_rate_ref_rad_s=math.radians(p.get("AHRS_RATE_REF")),
             mag_declination_rad=math.radians(p.get("MAG_DECL_DEG")),
             dvl_timeout_s=p.get("DVL_TIMEOUT_S"), speed_per_rpm=p.get("SPD_PER_RPM"),
             truth=p.get("EST_TRUTH") >= 0.5, origin=origin,
@@ -236,6 +249,23 @@ def tilt_from_accel(f_body: np.ndarray) -> tuple[float, float]:
     return math.atan2(-fy, -fz), math.atan2(fx, math.hypot(fy, fz))
 
 
+def centripetal_compensated(accel_body: np.ndarray, omega_body: np.ndarray,
+                            v_body: np.ndarray, v_dot_body: np.ndarray | None = None) -> np.ndarray:
+    """Specific force minus ω×v and v̇ (body FRD, m/s²): ≈ −g_b, the "up" reference
+    (the accelerometer at the body origin reads f = v̇ + ω×v − g_b)."""
+    f = accel_body - np.cross(omega_body, v_body)
+    return f if v_dot_body is None else f - v_dot_body
+
+
+def accel_weight(f_body: np.ndarray, omega_body: np.ndarray, g_m_s2: float,
+                 gate_fraction: float, rate_ref_rad_s: float) -> float:
+    """Trust 0..1 in a (compensated) specific force as the "up" reference: falls linearly to 0
+    as |‖f‖ − g| reaches ``gate_fraction``·g, and as 1/(1 + (|ω|/rate_ref)²) with the turn rate."""
+    norm_w = 1.0 - abs(float(np.linalg.norm(f_body)) - g_m_s2) / (gate_fraction * g_m_s2)
+    rate = float(np.linalg.norm(omega_body)) / rate_ref_rad_s
+    return max(norm_w, 0.0) / (1.0 + rate * rate)
+
+
 def mag_heading(mag_body: np.ndarray, roll_rad: float, pitch_rad: float,
                 declination_rad: float) -> float:
     """True heading rad from a body-frame magnetometer, tilt-compensated with roll/pitch."""
@@ -309,6 +339,7 @@ class Estimator:
         self._depth_rate = 0.0
         self._pos_ne = np.zeros(2)
         self._dvl: DvlVelocity | None = None
+        self._dvl_accel = np.zeros(3)
         self._gps_usec: int | None = None
         self._altitude: float | None = None
         self.estimate: Estimate | None = None
@@ -345,19 +376,8 @@ class Estimator:
         if not gyro_ok:
             gyro = np.zeros(3)
 
-        self._update_attitude(accel if accel_ok else None, gyro, mag if mag_ok else None, dt)
-        assert self._q is not None
-
-        if press_ok:
-            depth = depth_from_pressure(frame.abs_pressure_hpa, c.surface_pressure_hpa,
-                                        c.water_density_kg_m3, c.gravity_m_s2)
-            if dt > 0.0:
-                raw = (depth - self._depth) / dt
-                alpha = dt / (c.depth_rate_tau_s + dt)
-                self._depth_rate += alpha * (raw - self._depth_rate)
-            self._depth = depth
-
         if dvl is not None and _finite(dvl.v_body_m_s) and dvl.quality != -1:
+            self._fold_dvl_accel(dvl)
             self._dvl = dvl
         dvl_fresh = (self._dvl is not None
                      and (frame.time_usec - self._dvl.time_usec) * 1e-6 <= c.dvl_timeout_s)
@@ -369,6 +389,20 @@ class Estimator:
         else:
             v_body = np.array([c.speed_per_rpm * rpm, 0.0, 0.0])
             source = "rpm"
+
+        self._update_attitude(accel if accel_ok else None, gyro, mag if mag_ok else None, dt,
+                              v_body, self._dvl_accel if dvl_fresh else None)
+        assert self._q is not None
+
+        if press_ok:
+            depth = depth_from_pressure(frame.abs_pressure_hpa, c.surface_pressure_hpa,
+                                        c.water_density_kg_m3, c.gravity_m_s2)
+            if dt > 0.0:
+                raw = (depth - self._depth) / dt
+                alpha = dt / (c.depth_rate_tau_s + dt)
+                self._depth_rate += alpha * (raw - self._depth_rate)
+            self._depth = depth
+
         R_nb = quat_to_rotation(self._q)
         v_ned = R_nb @ v_body
         self._pos_ne += v_ned[:2] * dt
@@ -424,8 +458,22 @@ class Estimator:
         )
         return self.estimate
 
+    def _fold_dvl_accel(self, dvl: DvlVelocity) -> None:
+        """Low-passed finite difference of consecutive DVL samples (body frame, m/s²)."""
+        prev = self._dvl
+        if prev is None:
+            return
+        dt = (dvl.time_usec - prev.time_usec) * 1e-6
+        if not 0.0 < dt <= self.config.dvl_timeout_s:
+            self._dvl_accel = np.zeros(3)
+            return
+        raw = (np.array(dvl.v_body_m_s) - np.array(prev.v_body_m_s)) / dt
+        self._dvl_accel += dt / (DVL_ACCEL_TAU_S + dt) * (raw - self._dvl_accel)
+
     def _update_attitude(self, accel: np.ndarray | None, gyro: np.ndarray,
-                         mag: np.ndarray | None, dt: float) -> None:
+                         mag: np.ndarray | None, dt: float,
+                         v_body: np.ndarray | None = None,
+                         v_dot_body: np.ndarray | None = None) -> None:
         c = self.config
         if self._q is None:
             roll, pitch = tilt_from_accel(accel) if accel is not None else (0.0, 0.0)
@@ -435,20 +483,26 @@ class Estimator:
         if dt <= 0.0:
             return
         # predict with the bias-corrected gyro, then correct toward accel/mag (no lead)
-        self._q = _rotate(self._q, gyro + self._bias, dt)
+        omega = gyro + self._bias
+        self._q = _rotate(self._q, omega, dt)
         R_nb = quat_to_rotation(self._q)
         error = np.zeros(3)
+        weight = 0.0
         if accel is not None:
-            norm = float(np.linalg.norm(accel))
-            if abs(norm - c.gravity_m_s2) < 0.2 * c.gravity_m_s2:
-                up_measured = accel / norm
+            f = accel
+            if c.accel_compensation and v_body is not None:
+                f = centripetal_compensated(accel, omega, v_body, v_dot_body)
+            weight = accel_weight(f, omega, c.gravity_m_s2, c.accel_gate_fraction,
+                                  c.accel_rate_ref_rad_s)
+            if weight > 0.0:
+                up_measured = f / float(np.linalg.norm(f))
                 up_estimated = -R_nb[2, :]
-                error += np.cross(up_measured, up_estimated)
+                error += weight * np.cross(up_measured, up_estimated)
         if mag is not None:
             roll, pitch, yaw = quat_to_euler(self._q)
             yaw_error = _wrap(mag_heading(mag, roll, pitch, c.mag_declination_rad) - yaw)
             error += math.sin(yaw_error) * R_nb[2, :]
-        if float(np.linalg.norm(error)) < BIAS_LEARN_MAX_ERROR:
+        if weight >= BIAS_LEARN_MIN_WEIGHT and float(np.linalg.norm(error)) < BIAS_LEARN_MAX_ERROR:
             self._bias = np.clip(self._bias + c.ahrs_ki * error * dt,
                                  -GYRO_BIAS_MAX_RAD_S, GYRO_BIAS_MAX_RAD_S)
         self._q = _rotate(self._q, c.ahrs_kp * error, dt)

@@ -141,13 +141,20 @@ DEFAULT_SPECS: tuple[ParamSpec, ...] = (
     _S("HDG_KD", 0.2, 0.0, 100.0, "deg/(deg/s)", "heading D gain on the yaw rate"),
     _S("ROLL_KP", 0.25, 0.0, 100.0, "deg/deg", "roll P gain: cross deflection deg per deg"),
     _S("ROLL_KI", 0.0, 0.0, 100.0, "deg/(deg s)", "roll I gain"),
-    _S("ROLL_KD", 1.0, 0.0, 100.0, "deg/(deg/s)", "roll D gain on the roll rate"),
+    # 0.1, not Table 3's 1: at 10 Hz a roll Kd of 1 chatters at the fin rate limit (docs/autopilot.md)
+    _S("ROLL_KD", 0.1, 0.0, 100.0, "deg/(deg/s)", "roll D gain on the roll rate"),
     _S("DEPTH_DB_M", 2.0, 0.0, 100.0, "m", "depth deadband: elevator at trim inside"),
     _S("HDG_DB_DEG", 2.0, 0.0, 180.0, "deg", "heading deadband: rudder at trim inside"),
     _S("ROLL_ON_DEG", 1.0, 0.0, 180.0, "deg", "roll control only when |roll| exceeds this"),
     _S("DEPTH_D_SRC", 0.0, 0.0, 1.0, "", "depth D input: 0 depth rate (+down), 1 body w (Eq. 12)"),
-    _S("PITCH_KD", 0.0, 0.0, 100.0, "deg/(deg/s)", "optional pitch damping on elevator (0 = off)"),
+    # pitch stabilisation (not in the paper; PITCH_KP = PITCH_KD = 0 is the paper's law)
+    _S("PITCH_KD", 1.0, 0.0, 100.0, "deg/(deg/s)", "pitch-rate damping on elevator (0 = off)"),
+    _S("PITCH_KP", 0.5, 0.0, 100.0, "deg/deg", "pitch-angle feedback on elevator (0 = off)"),
+    _S("PITCH_LIM_DEG", 20.0, 0.1, 89.0, "deg", "dive/climb angle limit when PITCH_KP > 0"),
+    _S("PITCH_IN_DB", 1.0, 0.0, 1.0, "", "1: pitch terms stay active in the depth deadband"),
     _S("CTRL_RATE_HZ", 1.0, 0.01, 100.0, "Hz", "control rate on simulation time (paper: 1 Hz)"),
+    _S("ROLL_RATE_HZ", 10.0, 0.01, 100.0, "Hz", "roll loop rate (paper: 1 Hz = CTRL_RATE_HZ)"),
+    _S("PITCH_RATE_HZ", 10.0, 0.01, 100.0, "Hz", "pitch stabilisation rate"),
     _S("FIN_MAX_DEG", 15.0, 0.1, 90.0, "deg", "vehicle max fin deflection (HIL scaling)"),
     # 5 deg, not the fins' 15: with the ETV model a saturated 15 deg rudder drives a flat spin
     # (docs/autopilot.md, "Flying the ETV model").
@@ -168,6 +175,9 @@ DEFAULT_SPECS: tuple[ParamSpec, ...] = (
     _S("EST_TRUTH", 0.0, 0.0, 1.0, "", "1: use HIL_STATE_QUATERNION truth instead of sensors"),
     _S("AHRS_KP", 0.5, 0.0, 100.0, "1/s", "Mahony proportional gain"),
     _S("AHRS_KI", 0.01, 0.0, 10.0, "1/s^2", "Mahony integral gain (gyro bias)"),
+    _S("AHRS_ACC_COMP", 1.0, 0.0, 1.0, "", "1: remove centripetal w x v from the accelerometer"),
+    _S("AHRS_ACC_GATE", 0.1, 0.01, 1.0, "", "accel trust falls to 0 at |f| - g = this * g"),
+    _S("AHRS_RATE_REF", 20.0, 0.1, 1000.0, "deg/s", "accel trust halves at this turn rate"),
     # default: Seattle (47.6 N, 122.3 W), the simulator's default origin (WMM, +15.5 deg)
     _S("MAG_DECL_DEG", 15.52, -180.0, 180.0, "deg", "magnetic declination, east positive"),
     _S("SURF_P_HPA", 1013.25, 500.0, 1500.0, "hPa", "surface (atmospheric) pressure"),

@@ -17,9 +17,13 @@ def meas(depth=10.0, depth_rate=0.0, w=0.0, roll_deg=0.0, yaw_deg=0.0, roll_rate
                        D(pitch_rate_deg), D(yaw_rate_deg))
 
 
+PAPER_LAW = {"pitch_kp": 0.0, "pitch_kd": 0.0, "roll_kd": 1.0}
+
+
 def ctl(**cfg):
-    """The law with a wide output limit, so that exact values are not clipped."""
-    return ClosedLoopController(ControllerConfig(**{"fin_lim_deg": 15.0, **cfg}))
+    """The paper's law (no pitch terms, Table 3 roll Kd) with a wide output limit, so that
+    exact values are not clipped; called at 1 Hz every loop runs at every call."""
+    return ClosedLoopController(ControllerConfig(**{"fin_lim_deg": 15.0, **PAPER_LAW, **cfg}))
 
 
 def test_too_shallow_gives_negative_elevator_exact():
@@ -108,6 +112,77 @@ def test_params_change_takes_effect_next_step():
     b = c.step(Targets(20.0, 0.0, 0.0), meas(depth=17.0), 1.0, ControllerConfig.from_params(store))
     assert math.degrees(b.elevator_rad) == pytest.approx(-3.6, rel=1e-6)
     assert math.degrees(a.elevator_rad) == pytest.approx(-(1.8 + 0.015), rel=1e-6)
+
+
+def test_multirate_roll_and_pitch_every_call_depth_heading_at_1hz():
+    """Defaults: depth/heading at CTRL_RATE_HZ 1, roll and pitch terms at 10 Hz; called every
+    0.1 s the outer outputs are held between their 1 s updates."""
+    c = ClosedLoopController(ControllerConfig())
+    assert c.config.step_rate_hz == 10.0
+    elev, rud, roll = [], [], []
+    for k in range(25):
+        m = meas(depth=17.0 + 0.01 * k, yaw_deg=80.0 + 0.2 * k, roll_deg=3.0 + 0.1 * k)
+        out = c.step(Targets(20.0, D(90.0), 880.0), m, 0.1)
+        elev.append(out.elevator_rad)
+        rud.append(out.rudder_rad)
+        roll.append(out.roll_cmd_rad)
+    changes = [k for k in range(1, 25) if rud[k] != rud[k - 1]]
+    assert changes == [10, 20]
+    assert [k for k in range(1, 25) if elev[k] != elev[k - 1]] == [10, 20]
+    assert all(roll[k] != roll[k - 1] for k in range(1, 25))
+
+
+def test_outer_loop_dt_is_the_elapsed_period():
+    c = ClosedLoopController(ControllerConfig(pitch_kp=0.0, pitch_kd=0.0))
+    for _ in range(11):
+        c.step(Targets(20.0, 0.0, 0.0), meas(depth=17.0), 0.1)
+    # two outer updates (first call with dt = 1 s, then after 10 calls of 0.1 s): Σ Ki·e·dt
+    assert c.depth_pid.integral == pytest.approx(2 * 0.005 * 3.0 * 1.0, abs=1e-9)
+
+
+def test_bad_rates_and_dt_rejected():
+    with pytest.raises(ValueError, match="roll_rate_hz"):
+        ControllerConfig(roll_rate_hz=0.0)
+    with pytest.raises(ValueError, match="dt_s"):
+        ClosedLoopController().step(Targets(1.0, 0.0, 0.0), meas(), 0.0)
+
+
+def test_pitch_stabilisation_signs_and_dive_angle_limit():
+    """elevator = −u − Kθ·θ − Kq·θ̇; u saturates at Kθ·PITCH_LIM_DEG, so a far target asks for
+    exactly the limit angle: nose down less than the limit → still nose-down elevator, at the
+    limit → trim, beyond it → nose-up elevator."""
+    cfg = dict(pitch_kp=0.5, pitch_kd=1.0, pitch_lim_deg=20.0, fin_lim_deg=15.0)
+
+    def elev_deg(pitch_deg, pitch_rate_deg=0.0, depth=10.0):
+        m = Measurement(depth, 0.0, 0.0, 0.0, D(pitch_deg), 0.0, 0.0, D(pitch_rate_deg), 0.0)
+        c = ClosedLoopController(ControllerConfig(**cfg))
+        for _ in range(30):  # let the integral saturate too
+            out = c.step(Targets(100.0, 0.0, 0.0), m, 1.0)
+        return math.degrees(out.elevator_rad)
+
+    assert elev_deg(-20.0) == pytest.approx(0.0, abs=1e-9)
+    assert elev_deg(-10.0) == pytest.approx(-5.0, abs=1e-9)
+    assert elev_deg(-30.0) == pytest.approx(5.0, abs=1e-9)
+    # pitching nose up at 2 deg/s: −Kq·θ̇ = −2 deg
+    assert elev_deg(-20.0, 2.0) == pytest.approx(-2.0, abs=1e-9)
+
+
+def test_pitch_terms_in_deadband_optional():
+    m = Measurement(19.0, 0.0, 0.0, 0.0, D(4.0), 0.0, 0.0, 0.0, 0.0)  # |Δ| 1 m: deadband
+    on = ClosedLoopController(ControllerConfig(pitch_kp=0.5, pitch_kd=0.0)).step(
+        Targets(20.0, 0.0, 0.0), m, 1.0)
+    off = ClosedLoopController(ControllerConfig(pitch_kp=0.5, pitch_kd=0.0, pitch_in_db=False)).step(
+        Targets(20.0, 0.0, 0.0), m, 1.0)
+    assert on.depth.in_deadband and math.degrees(on.elevator_rad) == pytest.approx(-2.0, abs=1e-9)
+    assert off.elevator_rad == 0.0
+
+
+def test_from_params_reads_rates_and_pitch_terms():
+    store = ParameterStore(DEFAULT_SPECS, {"ROLL_RATE_HZ": 1.0, "PITCH_RATE_HZ": 1.0,
+                                           "PITCH_KP": 0.0, "PITCH_KD": 0.0})
+    cfg = ControllerConfig.from_params(store)
+    assert cfg.step_rate_hz == 1.0 and cfg.pitch_kp == 0.0 and cfg.pitch_kd == 0.0
+    assert ControllerConfig.from_params(ParameterStore(DEFAULT_SPECS)).step_rate_hz == 10.0
 
 
 # ---------------------------------------------------------------- guidance

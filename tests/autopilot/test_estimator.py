@@ -153,3 +153,63 @@ def test_gyro_bias_learned_at_rest():
         e = est.update(frame(k * 0.1, gyro=bias))
     assert max(abs(math.degrees(a)) for a in (e.roll_rad, e.pitch_rad, e.yaw_rad)) < 0.1
     assert max(abs(w) for w in e.omega_body_rad_s) < 2e-4  # rates reported bias-free
+
+
+def _turning_frames(comp: bool, n: int = 600):
+    """Level, 2 m/s, yawing at 18 deg/s: the accelerometer also reads the centripetal ω×v."""
+    rate, u = math.radians(18.0), 2.0
+    est = Estimator(EstimatorConfig(accel_compensation=comp))
+    worst_tilt = 0.0
+    for k in range(n):
+        t = k * 0.1
+        f = frame(t, yaw=rate * t, gyro=(0.0, 0.0, rate), depth=20.0)
+        accel = np.array(f.accel_m_s2) + np.cross([0.0, 0.0, rate], [u, 0.0, 0.0])
+        f = SensorFrame(f.time_usec, tuple(accel), f.gyro_rad_s, f.mag_gauss, f.abs_pressure_hpa)
+        e = est.update(f, dvl=DvlVelocity(f.time_usec, (u, 0.0, 0.0)))
+        if t > 20.0:
+            worst_tilt = max(worst_tilt, abs(math.degrees(e.roll_rad)), abs(math.degrees(e.pitch_rad)))
+    return worst_tilt, e
+
+
+def test_centripetal_acceleration_compensated_in_a_turn():
+    """0.63 m/s² of centripetal acceleration tilts an uncompensated "up" by atan(0.63/9.81) =
+    3.7°; removing ω×v with the DVL velocity keeps the estimate level."""
+    tilt_comp, e = _turning_frames(True)
+    tilt_raw, _ = _turning_frames(False)
+    assert tilt_comp < 0.3
+    assert tilt_raw > 1.0
+    assert e.velocity_source == "dvl"
+
+
+def test_accel_weight_gates_on_norm_and_rate():
+    from autopilot.estimator import accel_weight
+    level = np.array([0.0, 0.0, -G])
+    assert accel_weight(level, np.zeros(3), G, 0.1, 0.35) == pytest.approx(1.0)
+    assert accel_weight(level * 1.05, np.zeros(3), G, 0.1, 0.35) == pytest.approx(0.5, abs=1e-9)
+    assert accel_weight(level * 1.2, np.zeros(3), G, 0.1, 0.35) == 0.0
+    assert accel_weight(level, np.array([0.0, 0.0, 0.35]), G, 0.1, 0.35) == pytest.approx(0.5)
+
+
+def _surge(with_dvl: bool) -> float:
+    """Level at rest 10 s, then surging at 1.4 m/s² (the ETV's thrust over its mass) for 5 s."""
+    est = Estimator(EstimatorConfig())
+    worst = 0.0
+    for k in range(150):
+        t = k * 0.1
+        a = 1.4 if t >= 10.0 else 0.0
+        u = 1.4 * max(t - 10.0, 0.0)
+        f = frame(t, depth=10.0)
+        accel = np.array(f.accel_m_s2) + np.array([a, 0.0, 0.0])
+        dvl = DvlVelocity(f.time_usec, (u, 0.0, 0.0)) if with_dvl and k % 2 == 0 else None
+        e = est.update(SensorFrame(f.time_usec, tuple(accel), f.gyro_rad_s, f.mag_gauss,
+                                   f.abs_pressure_hpa), dvl=dvl)
+        worst = max(worst, abs(math.degrees(e.pitch_rad)))
+    return worst
+
+
+def test_vehicle_acceleration_compensated_with_dvl_derivative():
+    """Uncompensated, 1.4 m/s² along the nose reads as atan(1.4/9.81) = 8° nose up and the
+    filter drifts toward it (7°); the DVL derivative (5 Hz samples) leaves only the onset
+    transient of its low-pass."""
+    assert _surge(True) < 1.5
+    assert _surge(False) > 4.0

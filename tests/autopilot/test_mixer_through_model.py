@@ -50,8 +50,9 @@ def test_positive_roll_command_gives_positive_roll_moment():
 
 
 def test_default_laws_fly_a_table2_leg():
-    """Paper gains at 1 Hz with the shipped defaults: from 5 m heading north to 25 m heading east
-    (truth fed to the laws, physics at 10 Hz); after 120 s depth and heading stay near target."""
+    """The shipped defaults (Table 3 gains, depth/heading at 1 Hz, roll and pitch terms at
+    10 Hz), called at their step rate: from 5 m heading north to 25 m heading east (truth fed
+    to the laws, physics at 10 Hz); after 120 s depth and heading stay near target."""
     store = ParameterStore(DEFAULT_SPECS, {"FIN_MAX_DEG": 15.0})
     ctl = ClosedLoopController(ControllerConfig.from_params(store))
     x = state.make_state((0.0, 0.0, 5.0), (0.0, 0.0, 0.0), (2.0, 0.0, 0.0))
@@ -59,14 +60,15 @@ def test_default_laws_fly_a_table2_leg():
     target = Targets(25.0, math.radians(90.0), 880.0)
     depths, heading_errs = [], []
     h = 0.1
+    every = round(1.0 / (ctl.config.step_rate_hz * h))
     for k in range(2000):
         t = k * h
-        if k % 10 == 0:
+        if k % every == 0:
             roll, pitch, yaw = state.euler_rad(x)
             rates = frames.euler_rate_matrix(roll, pitch) @ x[10:13]
             v_ned = state.R_nb(x) @ x[7:10]
             m = Measurement(x[2], v_ned[2], x[9], roll, pitch, yaw, *rates)
-            out = ctl.step(target, m, 1.0)
+            out = ctl.step(target, m, every * h)
             u = np.array([out.rpm, *out.fins_rad])
             if t >= 120.0:
                 depths.append(x[2])

@@ -23,10 +23,18 @@ def test_default_table_has_required_names_and_paper_values():
         assert re.fullmatch(r"[A-Z][A-Z0-9_]*", name) and len(name) <= 16
     # paper Table 3 and §4.3
     expect = {"DEPTH_KP": 0.6, "DEPTH_KI": 0.005, "DEPTH_KD": 0.4, "HDG_KP": 0.3, "HDG_KI": 0.01,
-              "HDG_KD": 0.2, "ROLL_KP": 0.25, "ROLL_KI": 0.0, "ROLL_KD": 1.0, "DEPTH_DB_M": 2.0,
+              "HDG_KD": 0.2, "ROLL_KP": 0.25, "ROLL_KI": 0.0, "DEPTH_DB_M": 2.0,
               "HDG_DB_DEG": 2.0, "ROLL_ON_DEG": 1.0, "CTRL_RATE_HZ": 1.0}
     for name, value in expect.items():
         assert store.get(name) == pytest.approx(value, rel=1e-6)
+    # documented deviations (docs/autopilot.md, "Flying the ETV model"); each has a paper value
+    deviations = {"ROLL_KD": 0.1, "ROLL_RATE_HZ": 10.0, "PITCH_RATE_HZ": 10.0, "PITCH_KP": 0.5,
+                  "PITCH_KD": 1.0, "PITCH_LIM_DEG": 20.0, "FIN_LIM_DEG": 5.0, "AHRS_ACC_COMP": 1.0}
+    for name, value in deviations.items():
+        assert store.get(name) == pytest.approx(value, rel=1e-6)
+    paper = ParameterStore(DEFAULT_SPECS, {"ROLL_KD": 1.0, "ROLL_RATE_HZ": 1.0, "PITCH_RATE_HZ": 1.0,
+                                           "PITCH_KP": 0.0, "PITCH_KD": 0.0, "AHRS_ACC_COMP": 0.0})
+    assert paper.get("ROLL_RATE_HZ") == 1.0
 
 
 def test_index_order_and_len():
