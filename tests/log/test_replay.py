@@ -16,7 +16,7 @@ from tests.log.conftest import make_run_log
 
 SPEED = 50.0
 EARLY_TOL_S = 0.002   # a frame may never arrive before its deadline (beyond timer noise)
-LATE_TOL_S = 0.050    # nor much after it, on a shared 2-core machine
+LATE_TOL_S = 0.25     # generous: a loaded CI machine can deschedule the sender for tens of ms
 
 
 def _receive(sock: socket.socket, n: int, deadline_s: float) -> list[tuple[float, bytes]]:

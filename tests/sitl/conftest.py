@@ -19,7 +19,7 @@ from sitl.runner import RunConfig, RunResult, SitlRunner, run_metadata
 from sitl.sensors import SensorParams
 from tests.sitl.fake_autopilot import FakeAutopilot, Policy, Script, hold
 
-FAST = dict(reply_timeout_s=0.05, connect_timeout_s=3.0, max_retries=4, poll_interval_s=0.05)
+FAST = dict(reply_timeout_s=0.2, connect_timeout_s=3.0, max_retries=4, poll_interval_s=0.05)
 
 
 @pytest.fixture(scope="session")

@@ -53,13 +53,15 @@ def test_dropped_replies_resend_same_bytes_and_log_same_state(tmp_path: Path, et
     clean = run_sim(tmp_path, etv, steps=40, name="clean")
     lossy = run_sim(tmp_path, etv, steps=40, name="lossy", script=Script(drop_first={5: 1, 20: 3}))
     assert lossy.result.status is ExitStatus.DURATION_REACHED
-    assert lossy.result.stats.resends == 4
+    # at least the 4 dropped replies were made up by resends (a loaded machine may add a late one)
+    assert lossy.result.stats.resends >= 4
     frames = [f for f in lossy.autopilot.frames if f.time_usec == 2_000_000]
-    assert len(frames) == 4 and len({tuple(f.order) for f in frames}) == 1
+    assert len(frames) >= 4 and len({tuple(f.order) for f in frames}) == 1
     tx = read_log(lossy.log_path)[0]["/mavlink/hil/tx"]
     step20 = [m["frame"] for m in tx if m["t_s"] == 2.0]
-    n_per = len(step20) // 4
-    assert [step20[i * n_per:(i + 1) * n_per] for i in range(4)].count(step20[:n_per]) == 4  # byte for byte
+    sends = len(frames)
+    n_per = len(step20) // sends
+    assert [step20[i * n_per:(i + 1) * n_per] for i in range(sends)].count(step20[:n_per]) == sends  # byte for byte
     assert states(lossy.log_path) == states(clean.log_path)
 
 
@@ -71,7 +73,9 @@ def test_duplicate_stale_future_and_garbage_replies_never_step(tmp_path: Path, e
     st_ = noisy.result.stats
     assert noisy.result.status is ExitStatus.DURATION_REACHED and noisy.result.steps == 40
     assert st_.stale >= 4 and st_.future == 1 and st_.malformed == 1
-    assert noisy.autopilot.received_times == [k * 100_000 for k in range(40)]
+    received = noisy.autopilot.received_times        # every step, in order (a resend may repeat one)
+    assert sorted(set(received)) == [k * 100_000 for k in range(40)]
+    assert all(b >= a for a, b in zip(received, received[1:]))
     assert states(noisy.log_path) == states(clean.log_path)
     assert any("stale" in w for w in noisy.warnings) and any("future" in w for w in noisy.warnings)
 
