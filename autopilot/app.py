@@ -321,8 +321,7 @@ class Vehicle:
                                 est.yaw_rad, self._nav_config)
         for seq in finished:
             self._reached_seq = seq
-            self._say(f"Reached item #{seq} ({self._items[seq].command_name}) at t={t_us * 1e-6:.3f} s, "
-                      f"depth {est.depth_m:.1f} m")
+            self._say(f"Reached item #{seq} t={t_us * 1e-6:.1f}s depth {est.depth_m:.1f}m")
         self._mission_seq = wp.seq
         if wp.done:
             self._mission_state = "complete"
