@@ -129,6 +129,8 @@ class CommandServer:
         if last is None or last <= 0 or last < first or last >= total:
             last = total - 1
         ok, reason = self._vehicle.start_mission(first, last)
+        if ok and first > 0:
+            self._missions.note_jump()          # items before `first` are not reached
         return self._result(ok, reason, "Mission start")
 
     def _set_mission_current(self, p: list[float], who: Requester, now: float) -> tuple[int, str, list[Any]]:

@@ -198,6 +198,11 @@ class MissionServer:
             self._last_current = None          # forces a MISSION_CURRENT at the next snapshot
         return ok, reason
 
+    def note_jump(self) -> None:
+        """The mission (re)started or jumped past items: report only items actually reached."""
+        self._jumped = True
+        self._last_current = None
+
     def _on_ack(self, msg: Any, who: Requester, now: float) -> list[Out]:
         up = self._upload
         if up is not None and up.who.peer == who.peer and msg.type == MAV_MISSION_OPERATION_CANCELLED:

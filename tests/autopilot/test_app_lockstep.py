@@ -180,7 +180,9 @@ def test_armed_mission_nonzero_rpm_and_nose_down(harness):
 
 
 def test_control_at_1hz_and_mission_complete_flag(harness):
-    sim, _, _ = harness(MISSION, auto_arm=True)
+    # inner loops (if the controller has them) at 1 Hz too: then every loop runs at CTRL_RATE_HZ
+    inner = {n: 1.0 for n in ("ROLL_RATE_HZ", "PITCH_RATE_HZ") if n in {s.name for s in DEFAULT_SPECS}}
+    sim, _, _ = harness(MISSION, auto_arm=True, **inner)
     updated, complete = {}, {}
     for k in range(26):
         t_us = k * 100_000
