@@ -31,7 +31,7 @@ def make_args(mission: str | Path, *, log: str | Path, vehicle: str = "etv",
     p = argparse.ArgumentParser()
     launcher.add_arguments(p)
     argv = [str(mission), "--vehicle", vehicle, "--log", str(log), "--seed", str(seed),
-            "--noise", "on" if noise else "off", "--no-progress"]
+            "--noise", "on" if noise else "off", "--no-progress", "--gcs", "none"]
     if truth:
         argv.append("--truth")
     if duration is not None:
