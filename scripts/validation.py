@@ -319,8 +319,6 @@ def heading_change_windows(t_s: np.ndarray, depth_err_m: np.ndarray, change_time
 
 
 def run_lawnmower(duration_s: float | None, fig_dir: Path, figs: list[str]) -> dict:
-    from sitl.mission_report import trace_from_log
-
     LOG_DIR.mkdir(parents=True, exist_ok=True)
     mission = LAWNMOWER_FILE
     if duration_s is not None:
@@ -339,8 +337,15 @@ def run_lawnmower(duration_s: float | None, fig_dir: Path, figs: list[str]) -> d
     if not log.exists() or not summary_json.exists():
         out["error"] = (proc.stderr.strip().splitlines() or proc.stdout.strip().splitlines() or ["no output"])[-1]
         return out
-    summ = json.loads(summary_json.read_text())
-    out["summary"] = summ
+    out.update(analyse_mission_log(log, json.loads(summary_json.read_text()), wall, fig_dir, figs))
+    return out
+
+
+def analyse_mission_log(log: Path, summ: dict, wall: float, fig_dir: Path, figs: list[str]) -> dict:
+    """Depth settling, error statistics and roll of a closed-loop run from its MCAP log."""
+    from sitl.mission_report import trace_from_log
+
+    out: dict = {"summary": summ}
     tr = trace_from_log(log)
     t = tr.t_s
     active = np.isfinite(tr.target_depth_m)
@@ -359,9 +364,15 @@ def run_lawnmower(duration_s: float | None, fig_dir: Path, figs: list[str]) -> d
     t_first = float(t[active][0]) + (first_settle or 0.0)
     steady = active & (t >= t_first)
     out["depth_err_all"] = _stats(derr[steady])
+    i_max = int(np.argmax(np.abs(roll)))
+    out["roll_peak"] = {"deg": float(roll[i_max]), "t_s": float(t[i_max]), "depth_m": float(tr.depth_m[i_max])}
     out["roll_all"] = {"rms_deg": float(np.sqrt(np.mean(roll[t >= 30.0] ** 2))),
                        "max_abs_deg": float(np.max(np.abs(roll[t >= 30.0]))),
-                       "mean_deg": float(np.mean(roll[t >= 30.0]))}
+                       "mean_deg": float(np.mean(roll[t >= 30.0])),
+                       "p5_deg": float(np.percentile(roll[t >= 30.0], 5)), "p95_deg": float(np.percentile(roll[t >= 30.0], 95)),
+                       "period_s": natural_period_s(t[t >= 30.0], roll[t >= 30.0], float(np.mean(roll[t >= 30.0])))}
+    late = steady & np.isfinite(derr)
+    out["depth_period_s"] = natural_period_s(t[late], derr[late], 0.0) if np.any(late) else math.nan
     out["heading_err_rms_deg"] = float(np.sqrt(np.nanmean(herr[steady] ** 2)))
     windows = ((0.0, 120.0), (120.0, 300.0), (300.0, 1e9))
     out["windows"] = heading_change_windows(t, np.nan_to_num(derr), changes, windows)
@@ -737,7 +748,7 @@ def report_fig8(r: dict) -> list[str]:
     return L
 
 
-def report_lawnmower(r: dict, quick: bool) -> list[str]:
+def report_lawnmower(r: dict, quick: bool, open_loop_roll_deg: float) -> list[str]:
     L = ["## 2. Closed-loop lawn-mower (Fig. 9–10)", "",
          f"Flown end to end with `{r['command']}` (simulator and autopilot as separate processes, lockstep, "
          "sensor noise on, seed 0, the autopilot's own estimator; the vehicle starts at the surface)."
@@ -753,7 +764,10 @@ def report_lawnmower(r: dict, quick: bool) -> list[str]:
           f"RMS {r['depth_err_all']['rms']:.2f} m, 95th percentile {r['depth_err_all']['p95_abs']:.2f} m, "
           f"max {r['depth_err_all']['max_abs']:.2f} m; heading error RMS {r['heading_err_rms_deg']:.1f}°.",
           f"- Roll after the first 30 s: mean {r['roll_all']['mean_deg']:+.2f}°, RMS {r['roll_all']['rms_deg']:.2f}°, "
-          f"max |roll| {r['roll_all']['max_abs_deg']:.2f}°.", "",
+          f"max |roll| {r['roll_all']['max_abs_deg']:.2f}°, 5th–95th percentile {r['roll_all']['p5_deg']:+.1f}° … "
+          f"{r['roll_all']['p95_deg']:+.1f}°, dominant period {_f(r['roll_all']['period_s'], '.1f')} s. Depth error "
+          f"dominant period after settling: {_f(r['depth_period_s'], '.0f')} s. Largest roll of the whole run: {r['roll_peak']['deg']:+.1f}° at "
+          f"t = {r['roll_peak']['t_s']:.1f} s, {r['roll_peak']['depth_m']:.1f} m deep.", "",
           "Per heading change (settling = |depth error| within the tolerance for 60 s; heading within 2° for 30 s):", "",
           "| change at s | leg s | heading ° | depth settles (2 m) s | depth settles (0.5 m) s | heading settles s | "
           "depth err RMS 0–120 s | 120–300 s | 300 s–end | peak | max \\|roll\\| ° |",
@@ -772,8 +786,13 @@ def report_lawnmower(r: dict, quick: bool) -> list[str]:
           f"| \"damped after a few minutes\" | depth settles within 0.5 m after "
           f"{', '.join(_f(l['settle_05m_s'], '.0f') for l in r['legs'][1:]) or '—'} s of each change |",
           f"| \"roll can be almost completely eliminated with closed-loop control\" | max \\|roll\\| "
-          f"{r['roll_all']['max_abs_deg']:.1f}°, RMS {r['roll_all']['rms_deg']:.2f}° (our open-loop ETV rolls only to the "
-          "steady propeller-torque angle, §1, so there is little to eliminate; the autopilot's roll loop acts only beyond 1°) |",
+          f"{r['roll_all']['max_abs_deg']:.1f}°, mean {r['roll_all']['mean_deg']:+.1f}°, RMS {r['roll_all']['rms_deg']:.2f}° "
+          f"after 30 s; open loop (§1) the same vehicle settles at {open_loop_roll_deg:+.1f}° without oscillating, so "
+          "there is no ±25° oscillation to eliminate. "
+          + (f"Closed loop, roll oscillates (RMS {r['roll_all']['rms_deg']:.1f}° against the open-loop "
+             f"{abs(open_loop_roll_deg):.1f}° offset): the controller adds roll rather than removing it." if
+             r['roll_all']['rms_deg'] > abs(open_loop_roll_deg) + 1.0 else
+             "Closed-loop roll RMS is within 1° of the open-loop roll offset or below it.") + " |",
           "", "The controller is being tuned by another engineer; these numbers are what the code did in this run.", ""]
     return L
 
@@ -942,7 +961,7 @@ def main(argv: Sequence[str] | None = None) -> int:
             "regenerate this file and its figures" + (" (**quick mode**: shortened runs, see §2 and §4)" if a.quick else "") + ".",
             "", "Figures: " + ", ".join(f"`{Path(f).relative_to(REPO) if Path(f).is_relative_to(REPO) else f}`" for f in figs)
             + " (figures over 200 KB are written to `logs/validation/`, which git ignores).", ""]
-    text = "\n".join(head + report_fig8(fig8) + report_lawnmower(lawn, a.quick) + report_vehicles(veh) + report_numerics(num))
+    text = "\n".join(head + report_fig8(fig8) + report_lawnmower(lawn, a.quick, fig8["conventional/local"]["roll_tail_mean_deg"]) + report_vehicles(veh) + report_numerics(num))
     out.parent.mkdir(parents=True, exist_ok=True)
     out.write_text(text + "\n")
     stage(f"wrote {out}")
