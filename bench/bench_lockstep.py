@@ -14,6 +14,7 @@ import multiprocessing as mp
 import socket
 import sys
 import tempfile
+import time
 from pathlib import Path
 from typing import Callable
 
@@ -59,8 +60,9 @@ def responder(address: tuple[str, int], ready: "mp.synchronize.Event") -> None:
     sock.close()
 
 
-def lockstep_rate(params, env: Environment, steps: int, log_path: Path | None) -> tuple[float, float]:
-    """(steps/s, µs/step) of a full lockstep run against the responder process."""
+def lockstep_rate(params, env: Environment, steps: int, log_path: Path | None) -> tuple[float, float, float]:
+    """(steps/s, wall µs/step, simulator CPU µs/step) of a full lockstep run against the responder
+    process. The CPU figure (this process only) does not depend on what else the machine runs."""
     transport = UdpTransport("127.0.0.1", 0)
     config = RunConfig(dt_s=0.1, duration_s=steps * 0.1, connect_timeout_s=10.0)
     sp = SensorParams()
@@ -71,25 +73,27 @@ def lockstep_rate(params, env: Environment, steps: int, log_path: Path | None) -
     proc = mp.Process(target=responder, args=(transport.address, ready), daemon=True)
     proc.start()
     ready.wait(10.0)
-    t0 = clock.monotonic()
+    t0, c0 = clock.monotonic(), time.process_time()
     result = SitlRunner(params, env, sp, config, transport, log, x0=x0).run()
-    wall = clock.monotonic() - t0
+    wall, cpu = clock.monotonic() - t0, time.process_time() - c0
     proc.join(5.0)
     transport.close()
     if result.steps != steps:
         print(f"warning: run stopped early: {result.status.value}: {result.reason}", file=sys.stderr)
-    return result.steps / wall, wall / max(1, result.steps) * 1e6
+    n = max(1, result.steps)
+    return result.steps / wall, wall / n * 1e6, cpu / n * 1e6
 
 
 def per_call_us(fn: Callable[[], object], n: int) -> float:
+    """CPU µs per call (process time, best of 3: robust on a shared machine)."""
     for _ in range(min(50, n)):
         fn()
     best = float("inf")
     for _ in range(3):
-        t0 = clock.monotonic()
+        t0 = time.process_time()
         for _ in range(n):
             fn()
-        best = min(best, (clock.monotonic() - t0) / n * 1e6)
+        best = min(best, (time.process_time() - t0) / n * 1e6)
     return best
 
 
@@ -110,8 +114,11 @@ def component_costs(params, env: Environment, n: int) -> dict[str, float]:
     step_bytes = codec.encode_step(frame, truth, sim_tx, heartbeat=False)
     reply_bytes = codec.encode_reply(0, CONTROLS, ap, ap_status=[0.0] * 58)
     out: dict[str, float] = {}
-    out["physics: evaluate (×2 per step)"] = 2 * per_call_us(lambda: dynamics.evaluate(0.0, x, u, params, env), n)
-    out["physics: RK4 step"] = per_call_us(lambda: dynamics.step(0.0, x, u, h, params, env), n)
+    xs, us = x.tolist(), u.tolist()
+    out["physics: sensor-path derivative"] = per_call_us(lambda: dynamics.specific_force_f(
+        xs, dynamics.derivatives_flat(xs, us, params, env), env.g_m_s2), n)
+    out["physics: RK4 step + its evaluation"] = per_call_us(
+        lambda: dynamics.step_with_evaluation(0.0, x, u, h, params, env), n)
     out["actuators"] = per_call_us(lambda: actuators.actuator_step(u, actuators.commanded_from_normalized(
         CONTROLS, params), h, params), n)
     out["sensors"] = per_call_us(lambda: sample_sensors(5, 0.5, h, x, f_body, env, sp, s_state, rngs), n)
@@ -155,13 +162,15 @@ def main(argv: list[str] | None = None) -> int:
     print(f"vehicle {params.name}, dt 0.1 s, {args.steps} lockstep steps, responder in a separate process")
     costs = component_costs(params, env, args.calls)
     with tempfile.TemporaryDirectory() as tmp:
-        rate_log, us_log = lockstep_rate(params, env, args.steps, Path(tmp) / "bench.mcap")
+        rate_log, us_log, cpu_log = lockstep_rate(params, env, args.steps, Path(tmp) / "bench.mcap")
         size = (Path(tmp) / "bench.mcap").stat().st_size
-    rate_nolog, us_nolog = lockstep_rate(params, env, args.steps, None)
-    print(f"lockstep, full MCAP logging : {rate_log:8.0f} steps/s  ({us_log:7.1f} µs/step, "
-          f"×{rate_log * 0.1:.0f} real time at dt 0.1 s; log {size / args.steps:.0f} B/step)")
-    print(f"lockstep, no logging        : {rate_nolog:8.0f} steps/s  ({us_nolog:7.1f} µs/step)")
-    print("per-step cost of each stage (µs, best of 3):")
+    rate_nolog, us_nolog, cpu_nolog = lockstep_rate(params, env, args.steps, None)
+    print(f"lockstep, full MCAP logging : {rate_log:8.0f} steps/s  ({us_log:7.1f} µs/step wall, "
+          f"×{rate_log * 0.1:.0f} real time at dt 0.1 s; simulator CPU {cpu_log:.1f} µs/step; "
+          f"log {size / args.steps:.0f} B/step)")
+    print(f"lockstep, no logging        : {rate_nolog:8.0f} steps/s  ({us_nolog:7.1f} µs/step wall; "
+          f"simulator CPU {cpu_nolog:.1f} µs/step)")
+    print("per-step CPU cost of each stage (µs, best of 3):")
     for name, us in costs.items():
         print(f"  {name:36s} {us:8.1f}")
     loop = sum(v for k, v in costs.items() if not k.startswith("logging: sensors"))

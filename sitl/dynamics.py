@@ -126,6 +126,11 @@ def derivatives(t: float, x: np.ndarray, u: np.ndarray, params: VehicleParams, e
                                    flat(params), env)[0])
 
 
+def derivatives_flat(x: list[float], u: list[float], params: VehicleParams, env: Environment) -> list[float]:
+    """:func:`derivatives` on float lists (x 13, u 5): the SITL loop's sensor path."""
+    return _evaluate_flat(x, u, flat(params), env)[0]
+
+
 def specific_force_body(x: np.ndarray, x_dot: np.ndarray, env: Environment) -> np.ndarray:
     """What an ideal accelerometer at the CB reads (m/s², body FRD): the inertial acceleration of
     the CB minus gravity, ``v̇ + ω × v − R_nbᵀ g``; ≈ (0, 0, −g) at rest."""

@@ -174,6 +174,11 @@ def run_metadata(params: Any, env: Any, sensor_params: SensorParams, config: Run
     }
 
 
+def _finite(a: np.ndarray) -> bool:
+    """All entries finite (for the loop's short vectors cheaper than ``np.isfinite(a).all()``)."""
+    return all(map(math.isfinite, a.tolist()))
+
+
 class _Stop(Exception):
     def __init__(self, status: ExitStatus, reason: str) -> None:
         super().__init__(reason)
@@ -362,6 +367,8 @@ class SitlRunner:
         cfg, params, env, log = self.cfg, self.params, self.env, self.log
         h = cfg.dt_s
         dt_us = round(h * 1e6)
+        g_m_s2 = env.g_m_s2
+        current_zero = env.current.is_zero
         rngs = SensorRngs.spawn(np.random.default_rng(cfg.seed))
         sensor_state = initial_sensor_state(self.sp, rngs)
         x = self.x0.copy()
@@ -388,17 +395,21 @@ class SitlRunner:
                 self._check_stop()
 
                 # 1. sensors from the truth state (accelerations with the actuators held so far)
-                ev_now = dynamics.evaluate(t, x, applied, params, env)
-                f_body = dynamics.specific_force_body(x, ev_now.x_dot, env)
-                if not np.all(np.isfinite(f_body)):
+                xs = x.tolist()
+                x_dot_now = dynamics.derivatives_flat(xs, applied.tolist(), params, env)
+                f_body = np.array(dynamics.specific_force_f(xs, x_dot_now, g_m_s2))
+                if not _finite(f_body):
                     raise _Stop(ExitStatus.NON_FINITE_STATE, f"non-finite accelerations at step {k} "
                                                             f"(t={t:.3f} s)")
                 frame, sensor_state = sample_sensors(k, t, h, x, f_body, env, self.sp, sensor_state, rngs)
-                lat, lon, alt = env.ned_to_geodetic(x[st.POS])
-                vel_ned = st.vel_ned(x)
-                v_water = x[st.VEL] - st.R_nb(x).T @ env.current.ned_at(st.depth_m(x))
-                truth = codec.Truth(x[st.QUAT], x[st.OMEGA], lat, lon, -st.depth_m(x), vel_ned,
-                                    float(np.linalg.norm(v_water)), f_body)
+                lat, lon, alt = env.ned_to_geodetic(xs)
+                vel_ned = np.array(x_dot_now[0:3])  # R_nb v_body
+                if current_zero:
+                    speed_water = math.sqrt(xs[7] * xs[7] + xs[8] * xs[8] + xs[9] * xs[9])
+                else:
+                    v_water = x[st.VEL] - st.R_nb(x).T @ env.current.ned_at(xs[2])
+                    speed_water = float(np.linalg.norm(v_water))
+                truth = codec.Truth(x[st.QUAT], x[st.OMEGA], lat, lon, -xs[2], vel_ned, speed_water, f_body)
                 heartbeat = is_due(t_us, dt_us, 1.0 / cfg.heartbeat_period_s)
                 datagram = codec.encode_step(frame, truth, self.tx_mav, heartbeat=heartbeat)
 
@@ -413,13 +424,14 @@ class SitlRunner:
                 norm, controls, mode, flags = self._normalized(reply)
                 commanded = actuators.commanded_from_normalized(norm, params)
                 applied = actuators.actuator_step(applied, commanded, h, params)
-                ev = dynamics.evaluate(t, x, applied, params, env)
-                if not (np.all(np.isfinite(ev.x_dot)) and np.all(np.isfinite(ev.forces.total))):
+                # the step's first RK4 stage is exactly evaluate(t, x, applied): logged below
+                x_next, ev = dynamics.step_with_evaluation(t, x, applied, h, params, env)
+                if not (_finite(ev.x_dot) and _finite(ev.forces.total)):
                     raise _Stop(ExitStatus.NON_FINITE_STATE, f"non-finite forces/derivatives at step {k} "
                                                             f"(t={t:.3f} s)")
 
                 # 4. log step k
-                log.log_state(k, t, x, ev.accel_body, st.euler_rad(x), st.depth_m(x), lat, lon, vel_ned)
+                log.log_state(k, t, x, ev.accel_body, st.euler_rad(x), xs[2], lat, lon, vel_ned)
                 log.log_forces(k, t, ev.forces)
                 log.log_actuators(k, t, controls, mode, flags, commanded, applied)
                 log.log_sensors(k, t, frame.to_log())
@@ -428,9 +440,8 @@ class SitlRunner:
                     log.log_autopilot_status(k, t, decode_ap_status(reply.ap_status))
                     ap_done = mission_complete(reply.ap_status)
 
-                # 5. one RK4 step, then the checks on the new state
-                x_next = dynamics.step(t, x, applied, h, params, env)
-                if not np.all(np.isfinite(x_next)):
+                # 5. the RK4 step (taken above), then the checks on the new state
+                if not _finite(x_next):
                     final_logged = True  # the last finite state is already logged
                     raise _Stop(ExitStatus.NON_FINITE_STATE,
                                 f"non-finite state after step {k} (t={t:.3f} s -> {t + h:.3f} s)")

@@ -22,8 +22,11 @@ from importlib import metadata as importlib_metadata
 from pathlib import Path
 from typing import Any, BinaryIO
 
+import struct
+
 import numpy as np
 import orjson
+from mcap.records import MessageIndex
 from mcap.writer import CompressionType, Writer
 
 from sitl.log import schemas as S
@@ -106,6 +109,9 @@ def _nonfinite_paths(obj: Any, prefix: str = "") -> list[str]:
     return bad
 
 
+_INFINITIES = frozenset((math.inf, -math.inf))
+
+
 def _all_finite(values: list[float]) -> bool:
     return all(map(math.isfinite, values))
 
@@ -163,6 +169,64 @@ def _groups(forces: Any) -> dict[str, Sequence[float]]:
     return {g: np.asarray(get(g), dtype=float).reshape(6).tolist() for g in S.FORCE_GROUPS}
 
 
+_MESSAGE_HEADER = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log_time, publish_time
+_MESSAGE_OPCODE = 0x05
+
+
+class _MessageAppender:
+    """``Writer.add_message`` without its per-call objects: the same bookkeeping (statistics,
+    chunk message index, chunk finalisation) and the same bytes, for mcap 1.6's chunked writer.
+
+    It reaches into the writer's private state, so :meth:`attach` returns None (and the caller
+    uses the public API) unless that state looks exactly as expected; a test checks that files
+    written both ways are byte-identical."""
+
+    def __init__(self, writer: Writer) -> None:
+        self._stats = writer._Writer__statistics  # type: ignore[attr-defined]
+        self._chunk = writer._Writer__chunk_builder  # type: ignore[attr-defined]
+        self._finalize = writer._Writer__maybe_finalize_chunk  # type: ignore[attr-defined]
+
+    @classmethod
+    def attach(cls, writer: Writer) -> "_MessageAppender | None":
+        try:
+            app = cls(writer)
+            chunk, stats = app._chunk, app._stats
+            ok = (chunk is not None and hasattr(chunk.record_writer, "_buffer")
+                  and all(hasattr(chunk, a) for a in ("num_messages", "message_start_time", "message_end_time",
+                                                      "message_indices"))
+                  and all(hasattr(stats, a) for a in ("message_count", "message_start_time", "message_end_time",
+                                                      "channel_message_counts")))
+        except AttributeError:
+            return None
+        return app if ok else None
+
+    def add(self, channel_id: int, log_time: int, data: bytes, publish_time: int, sequence: int) -> None:
+        stats, chunk = self._stats, self._chunk
+        if stats.message_count == 0:
+            stats.message_start_time = log_time
+        elif log_time < stats.message_start_time:
+            stats.message_start_time = log_time
+        if log_time > stats.message_end_time:
+            stats.message_end_time = log_time
+        stats.channel_message_counts[channel_id] += 1
+        stats.message_count += 1
+        if chunk.num_messages == 0:
+            chunk.message_start_time = log_time
+        elif log_time < chunk.message_start_time:
+            chunk.message_start_time = log_time
+        if log_time > chunk.message_end_time:
+            chunk.message_end_time = log_time
+        index = chunk.message_indices.get(channel_id)
+        if not index:
+            index = chunk.message_indices[channel_id] = MessageIndex(channel_id=channel_id, records=[])
+        buf = chunk.record_writer._buffer
+        index.records.append((log_time, buf.tell()))
+        chunk.num_messages += 1
+        buf.write(_MESSAGE_HEADER.pack(_MESSAGE_OPCODE, 22 + len(data), channel_id, sequence, log_time, publish_time))
+        buf.write(data)
+        self._finalize()
+
+
 class RunLog:
     """The MCAP log of one run. Call the `log_*` methods per step, then `close(result)`.
 
@@ -182,6 +246,7 @@ class RunLog:
         flush_every_steps: int = DEFAULT_FLUSH_EVERY_STEPS,
         chunk_size: int = DEFAULT_CHUNK_SIZE,
         track_max_poses: int = TRACK_MAX_POSES,
+        fast_messages: bool = True,
     ) -> None:
         if not (flush_interval_s > 0) or flush_every_steps < 1 or chunk_size < 1 or track_max_poses < 2:
             raise ValueError("flush_interval_s > 0, flush_every_steps >= 1, chunk_size >= 1, track_max_poses >= 2")
@@ -240,6 +305,8 @@ class RunLog:
             for topic in S.TOPIC_SCHEMAS:
                 self._channel(topic)
             self._stream.flush()
+            appender = _MessageAppender.attach(self._writer) if fast_messages else None
+            self._add_message = appender.add if appender is not None else self._writer.add_message
         except OSError as e:
             raise LogWriteError(f"{self.path}: cannot write log: {e.strerror or e}") from None
         atexit.register(self._atexit)
@@ -261,11 +328,18 @@ class RunLog:
     def _write(self, topic: str, log_time_ns: int, payload: dict[str, Any], sequence: int | None = None) -> None:
         if self._closed:
             raise RuntimeError(f"{self.path}: log already closed")
+        self._write_bytes(topic, log_time_ns, orjson.dumps(payload), sequence)
+
+    def _write_bytes(self, topic: str, log_time_ns: int, data: bytes, sequence: int | None = None) -> None:
+        if self._closed:
+            raise RuntimeError(f"{self.path}: log already closed")
         if sequence is None:
             sequence = self._seq.get(topic, 0)
             self._seq[topic] = sequence + 1
-        data = orjson.dumps(payload)
-        self._writer.add_message(self._channel(topic), log_time_ns, data, log_time_ns, sequence & 0xFFFFFFFF)
+        cid = self._channels.get(topic)
+        if cid is None:
+            cid = self._channel(topic)
+        self._add_message(cid, log_time_ns, data, log_time_ns, sequence & 0xFFFFFFFF)
         self._counts[topic] = self._counts.get(topic, 0) + 1
         self._messages_in_open_chunk += 1
         if log_time_ns > self._open_chunk_max_ns:
@@ -414,6 +488,25 @@ class RunLog:
         self._log_plain("/autopilot/status", step, t_s, fields)
 
     def _log_plain(self, topic: str, step: int, t_s: float, values: Mapping[str, Any]) -> None:
+        if type(values) is dict and "step" not in values and "t_s" not in values:
+            # Fast path for plain Python values: orjson itself writes NaN and ±inf as null, and
+            # raises TypeError on anything else (numpy, bytes, non-str keys) -> the general path.
+            try:
+                data = orjson.dumps({"step": int(step), "t_s": float(t_s), **values})
+            except TypeError:
+                pass
+            else:
+                if b"null" in data:
+                    try:
+                        has_inf = not _INFINITIES.isdisjoint(values.values())
+                    except TypeError:  # nested values: walk them
+                        has_inf = True
+                    if has_inf:
+                        for path in _infinite_paths(values):
+                            self._warn_once(f"{topic}:{path}", t_s,
+                                            f"infinite value in {topic} field {path} at step {step} logged as null")
+                self._write_bytes(topic, sim_time_ns(t_s), data, int(step))
+                return
         flag = [False]
         body = {str(k): _plain(v, flag) for k, v in values.items() if k not in ("step", "t_s")}
         if flag[0]:
