@@ -12,7 +12,7 @@ Checks (defaults below; a mission file overrides them with ``# check: key = valu
 key                    default   meaning
 =====================  ========  ============================================================
 settle_s               240       a leg at least this long must settle within this time
-depth_tol_m            2.0       settled: |depth error| within this (the paper's deadband) …
+depth_tol_m            2.5       settled: |depth error| within this (deadband + 0.5 m) …
 heading_tol_deg        5.0       … and |heading error| within this …
 settle_hold_s          20        … continuously for this long
 max_depth_error_m      3.0       after settling, |depth error| never exceeds this
@@ -34,7 +34,8 @@ import numpy as np
 
 DEFAULT_CHECKS: dict[str, float] = {
     "settle_s": 240.0,
-    "depth_tol_m": 2.0,
+    "depth_tol_m": 2.5,   # the paper's 2 m deadband + 0.5 m: inside it the fins rest at trim and
+                          # the positively buoyant vehicle drifts to the deadband's shallow edge
     "heading_tol_deg": 5.0,
     "settle_hold_s": 20.0,
     "max_depth_error_m": 3.0,

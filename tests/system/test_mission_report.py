@@ -5,7 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from sitl.mission_report import CheckError, MissionTrace, analyse, merge_checks
+from sitl.mission_report import DEFAULT_CHECKS, CheckError, MissionTrace, analyse, merge_checks
+
+TOL = DEFAULT_CHECKS["depth_tol_m"]
 
 
 def trace(t, depth, target_depth, yaw_deg, target_heading_deg, roll_deg=None, leg=None, complete=None):
@@ -27,12 +29,12 @@ def first_order(t, start, target, tau):
 
 def test_settling_time_and_statistics_of_a_first_order_approach():
     t = np.arange(0, 400, 0.1)
-    depth = first_order(t, 0.0, 20.0, 30.0)       # |err| <= 2 m after 30·ln(10) = 69.1 s
+    depth = first_order(t, 0.0, 20.0, 30.0)       # |err| <= TOL after 30·ln(20/TOL)
     r = analyse(trace(t, depth, np.full_like(t, 20.0), np.full_like(t, 90.0), np.full_like(t, 90.0)),
                 {}, completed=True)
     (leg,) = r.legs
-    assert leg.settle_time_s == pytest.approx(30 * math.log(10), abs=0.11)
-    assert leg.depth_err_max_m <= 2.0
+    assert leg.settle_time_s == pytest.approx(30 * math.log(20 / TOL), abs=0.11)
+    assert leg.depth_err_max_m <= TOL
     assert leg.depth_m == 20.0 and leg.heading_deg == 90.0
     assert r.passed
     assert r.estimator["depth_err_max_m"] == pytest.approx(0.01)
@@ -54,13 +56,13 @@ def test_legs_split_on_target_changes_and_short_legs_are_not_failed():
     r = analyse(trace(t, depth, target, np.zeros_like(t), np.zeros_like(t), leg=leg), {}, completed=True)
     assert [g.index for g in r.legs] == [0, 1]
     assert r.legs[0].settle_time_s is None          # too short to settle: reported, not failed
-    assert r.legs[1].settle_time_s == pytest.approx(40 * math.log(15), abs=0.11)
+    assert r.legs[1].settle_time_s == pytest.approx(40 * math.log(30 / TOL), abs=0.11)
     assert r.passed
 
 
 def test_failing_checks_are_reported_with_the_culprit():
     t = np.arange(0, 400, 0.1)
-    depth = 20 + 2.5 * np.sin(2 * math.pi * t / 60)            # oscillates ±2.5 m: never settles within 2 m
+    depth = 20 + (TOL + 0.5) * np.sin(2 * math.pi * t / 60)    # oscillates beyond the tolerance: never settles
     roll = 15 * np.sin(2 * math.pi * t / 2)
     r = analyse(trace(t, depth, np.full_like(t, 20.0), np.zeros_like(t), np.zeros_like(t), roll_deg=roll),
                 {}, completed=False)

@@ -1,0 +1,70 @@
+"""`auv-sitl run` end to end: two processes over loopback UDP, lockstep, faster than real time."""
+
+import os
+import signal
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from sitl import clock
+from sitl.log.tools.info import summarize
+
+MISSIONS = Path(__file__).parent.parent / "missions"
+pytestmark = [pytest.mark.udp, pytest.mark.slow]
+
+
+def test_short_mission_passes_its_checks_with_the_estimator_in_the_loop(fly_mission):
+    r = fly_mission(MISSIONS / "short_dive.csv")
+    assert r.passed, r.summary()
+    assert r.status == "completed"
+    assert [round(g.depth_m) for g in r.report.legs] == [8, 12]
+    for leg in r.report.legs:
+        assert leg.settle_time_s is not None and leg.settle_time_s < 120
+    # the estimator, fed only by MAVLink sensor messages, tracks the truth
+    assert r.report.estimator["depth_err_max_m"] < 0.1
+    assert r.report.estimator["heading_err_rms_deg"] < 3.0
+    assert r.report.estimator["roll_err_rms_deg"] < 3.0
+    assert r.real_time_factor > 5
+
+
+def test_mission_built_to_fail_exits_non_zero(fly_mission):
+    r = fly_mission(MISSIONS / "built_to_fail.csv")
+    assert r.exit_code == 1
+    failed = {c.key: c.detail for c in r.report.checks if not c.passed}
+    assert "leg 0 never settled" in failed["settle_s"]
+
+
+def test_bad_mission_file_is_a_one_line_error_and_nothing_runs(tmp_path):
+    bad = tmp_path / "bad.csv"
+    bad.write_text("t,rpm,heading_deg,depth_m\n0,880,north,10\n")
+    log = tmp_path / "never.mcap"
+    p = subprocess.run([sys.executable, "-m", "sitl.cli", "run", str(bad), "--log", str(log)],
+                       capture_output=True, text=True, timeout=60)
+    assert p.returncode == 2
+    lines = p.stderr.strip().splitlines()
+    assert len(lines) == 1 and f"{bad}:2" in lines[0] and "heading_deg" in lines[0]
+    assert not log.exists()
+
+
+def test_ctrl_c_stops_both_processes_and_leaves_a_readable_log(tmp_path):
+    log = tmp_path / "interrupted.mcap"
+    p = subprocess.Popen([sys.executable, "-m", "sitl.cli", "run", str(MISSIONS / "short_dive.csv"), "--log", str(log),
+                          "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True)
+    deadline = clock.Deadline(60.0)
+    while not (log.exists() and log.stat().st_size > 50_000):   # wait until it is flying
+        assert not deadline.expired(), "the run never started logging"
+        assert p.poll() is None, p.communicate()
+        clock.sleep(0.05)
+    os.killpg(p.pid, signal.SIGINT)                              # what a terminal's Ctrl-C does
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 130, (out, err)
+    assert "Traceback" not in err
+    s = summarize(log)
+    assert s.finished                                            # closed properly, not just recoverable
+    assert next(t for t in s.topics if t.topic == "/sim/state").count > 10
+    # no stray processes: both children have exited
+    ps = subprocess.run(["pgrep", "-f", str(log)], capture_output=True, text=True)
+    assert ps.stdout.strip() == ""
