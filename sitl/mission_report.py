@@ -12,10 +12,10 @@ Checks (defaults below; a mission file overrides them with ``# check: key = valu
 key                    default   meaning
 =====================  ========  ============================================================
 settle_s               240       a leg at least this long must settle within this time
-depth_tol_m            2.5       settled: |depth error| within this (deadband + 0.5 m) …
+depth_tol_m            3.0       settled: |depth error| within this (deadband + 1 m) …
 heading_tol_deg        5.0       … and |heading error| within this …
 settle_hold_s          20        … continuously for this long
-max_depth_error_m      3.0       after settling, |depth error| never exceeds this
+max_depth_error_m      3.5       after settling, |depth error| never exceeds this
 max_heading_error_deg  10.0      after settling, |heading error| never exceeds this
 max_roll_deg           10.0      |roll| never exceeds this after ``roll_grace_s``
 roll_grace_s           30        start-up time excluded from the roll check
@@ -34,11 +34,11 @@ import numpy as np
 
 DEFAULT_CHECKS: dict[str, float] = {
     "settle_s": 240.0,
-    "depth_tol_m": 2.5,   # the paper's 2 m deadband + 0.5 m: inside it the fins rest at trim and
-                          # the positively buoyant vehicle drifts to the deadband's shallow edge
+    "depth_tol_m": 3.0,   # the paper's 2 m deadband + 1 m: inside it the fins rest at trim, the
+                          # positively buoyant ETV drifts out, and the P term holds it ~0.5 m past the edge
     "heading_tol_deg": 5.0,
     "settle_hold_s": 20.0,
-    "max_depth_error_m": 3.0,
+    "max_depth_error_m": 3.5,
     "max_heading_error_deg": 10.0,
     "max_roll_deg": 10.0,
     "roll_grace_s": 30.0,

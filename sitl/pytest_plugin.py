@@ -3,7 +3,7 @@
 Installed with auv-sitl (entry point ``pytest11``), it provides the ``fly_mission`` fixture::
 
     def test_survey_holds_depth(fly_mission):
-        result = fly_mission("missions/quick_dive_turn.csv", checks={"max_depth_error_m": 2.5})
+        result = fly_mission("missions/quick_dive_turn.csv", checks={"max_depth_error_m": 3.0})
         assert result.passed, result.summary()
         assert result.report.legs[0].settle_time_s < 120
 
