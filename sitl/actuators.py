@@ -12,6 +12,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
+from sitl.flatparams import flat
 from sitl.params import VehicleParams
 from sitl.state import NU_INPUT
 
@@ -32,9 +33,12 @@ def time_constants(params: VehicleParams) -> np.ndarray:
 def commanded_from_normalized(norm: Sequence[float], params: VehicleParams) -> np.ndarray:
     """HIL ``controls[0:5]`` (−1..1: prop, upper rudder, lower rudder, port elev., stbd elev.)
     → commanded u (RPM, rad). Values are clipped to −1..1; NaN or inf becomes 0."""
-    n = np.array([float(v) for v in norm[:NU_INPUT]], dtype=float)
-    n[~np.isfinite(n)] = 0.0
-    return np.clip(n, -1.0, 1.0) * limits(params)
+    out = []
+    for v, lim in zip([float(v) for v in norm[:NU_INPUT]], flat(params).u_limits):
+        if not math.isfinite(v):
+            v = 0.0
+        out.append((-1.0 if v < -1.0 else (1.0 if v > 1.0 else v)) * lim)
+    return np.array(out, dtype=float)
 
 
 def normalized_from_commanded(u_cmd: np.ndarray, params: VehicleParams) -> np.ndarray:
@@ -47,15 +51,15 @@ def actuator_step(applied: np.ndarray, commanded: np.ndarray, h: float, params: 
 
     First-order lag ``ẏ = (c − y)/τ`` (exact over h; τ = 0 is an ideal servo), then the change is
     limited to rate·h, and the result clipped to the limits."""
-    lim = limits(params)
-    c = np.clip(commanded, -lim, lim)
-    tau = time_constants(params)
-    out = np.empty(NU_INPUT)
-    rates = rate_limits(params)
-    for i in range(NU_INPUT):
-        a = 1.0 if tau[i] == 0.0 else 1.0 - math.exp(-h / tau[i])
-        delta = a * (c[i] - applied[i])
-        dmax = rates[i] * h
+    fp = flat(params)
+    out = []
+    for y, c, lim, tau, rate in zip(np.asarray(applied, dtype=float).tolist(),
+                                    np.asarray(commanded, dtype=float).tolist(),
+                                    fp.u_limits, fp.u_time_constants_s, fp.u_rate_limits):
+        c = min(max(c, -lim), lim)
+        a = 1.0 if tau == 0.0 else 1.0 - math.exp(-h / tau)
+        delta = a * (c - y)
+        dmax = rate * h
         delta = max(-dmax, min(dmax, delta))
-        out[i] = min(max(applied[i] + delta, -lim[i]), lim[i])
-    return out
+        out.append(min(max(y + delta, -lim), lim))
+    return np.array(out)

@@ -66,6 +66,9 @@ class FlatParams:
     contact_stiffness_n_m: float
     contact_damping_n_s_m: float
     contact_friction_n_s_m: float
+    u_limits: tuple[float, ...]         # |u| limits: max RPM, fin max deflections (rad)
+    u_rate_limits: tuple[float, ...]    # RPM/s, rad/s
+    u_time_constants_s: tuple[float, ...]
 
 
 def _t(a: np.ndarray) -> tuple[float, ...]:
@@ -95,6 +98,9 @@ def build(params: VehicleParams) -> FlatParams:
         contact_stiffness_n_m=float(params.contact_stiffness_n_m),
         contact_damping_n_s_m=float(params.contact_damping_n_s_m),
         contact_friction_n_s_m=float(params.contact_friction_n_s_m),
+        u_limits=(float(prop.max_rpm), *(float(f.max_deflection_rad) for f in params.fins)),
+        u_rate_limits=(float(prop.rate_limit_rpm_s), *(float(f.rate_limit_rad_s) for f in params.fins)),
+        u_time_constants_s=(float(prop.time_constant_s), *(float(f.time_constant_s) for f in params.fins)),
     )
 
 
