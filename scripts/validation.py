@@ -48,6 +48,7 @@ LAWNMOWER_FILE = REPO / "missions" / "lawnmower_2h.csv"
 LOG_DIR = REPO / "logs" / "validation"
 MAX_FIGURE_BYTES = 200_000
 QUICK_MISSION_S = 1200.0
+ARRIVED_M = 3.0          # the first descent "arrives" at |depth error| <= this; statistics start 60 s later
 SWEEP_PITCH0_DEG = -75.0
 SWEEP_Q0_DEG_S = (0.0, -20.0, -40.0, -60.0, -80.0, -100.0, -150.0)
 TUMBLE_PITCH_DEG = 60.0
@@ -361,7 +362,9 @@ def analyse_mission_log(log: Path, summ: dict, wall: float, fig_dir: Path, figs:
     changes = [float(t[i]) for i in idx]
     first_settle = settling_time_s(t[active], derr[active], 2.0, 60.0)
     out["first_settle_s"] = first_settle
-    t_first = float(t[active][0]) + (first_settle or 0.0)
+    arrived = active & (np.abs(np.nan_to_num(derr, nan=1e9)) <= ARRIVED_M)
+    out["first_arrival_s"] = float(t[np.argmax(arrived)]) if np.any(arrived) else None
+    t_first = (out["first_arrival_s"] if out["first_arrival_s"] is not None else float(t[-1])) + 60.0
     steady = active & (t >= t_first)
     out["depth_err_all"] = _stats(derr[steady])
     i_max = int(np.argmax(np.abs(roll)))
@@ -372,7 +375,8 @@ def analyse_mission_log(log: Path, summ: dict, wall: float, fig_dir: Path, figs:
                        "p5_deg": float(np.percentile(roll[t >= 30.0], 5)), "p95_deg": float(np.percentile(roll[t >= 30.0], 95)),
                        "period_s": natural_period_s(t[t >= 30.0], roll[t >= 30.0], float(np.mean(roll[t >= 30.0])))}
     late = steady & np.isfinite(derr)
-    out["depth_period_s"] = natural_period_s(t[late], derr[late], 0.0) if np.any(late) else math.nan
+    out["depth_period_s"] = natural_period_s(t[late], derr[late], float(np.mean(derr[late]))) if np.any(late) else math.nan
+    out["roll_all"]["oscillates"] = out["roll_all"]["p95_deg"] - out["roll_all"]["p5_deg"] > 2.0
     out["heading_err_rms_deg"] = float(np.sqrt(np.nanmean(herr[steady] ** 2)))
     windows = ((0.0, 120.0), (120.0, 300.0), (300.0, 1e9))
     out["windows"] = heading_change_windows(t, np.nan_to_num(derr), changes, windows)
@@ -389,6 +393,16 @@ def analyse_mission_log(log: Path, summ: dict, wall: float, fig_dir: Path, figs:
     out["legs"] = settle
     _plot_lawnmower(t, tr.depth_m, tr.target_depth_m, roll, np.degrees(np.unwrap(tr.yaw_rad)), log, fig_dir, figs)
     return out
+
+
+def _settle_summary(legs: list[dict]) -> str:
+    n = len(legs)
+    out = []
+    for key, tol in (("settle_2m_s", "2 m"), ("settle_05m_s", "0.5 m")):
+        vals = [l[key] for l in legs if l[key] is not None]
+        out.append(f"within {tol}: {len(vals)} of {n} heading changes"
+                   + (f" (median {np.median(vals):.0f} s, slowest {max(vals):.0f} s)" if vals else ""))
+    return "depth settles " + "; ".join(out)
 
 
 def _stats(a: np.ndarray) -> dict[str, float]:
@@ -759,14 +773,18 @@ def report_lawnmower(r: dict, quick: bool, open_loop_roll_deg: float) -> list[st
     L += [f"Result: `{s['status']}` (exit {s['exit_code']}{': ' + s['reason'] if s['reason'] else ''}); "
           f"{r['sim_s']:.0f} s simulated in {r['wall_s']:.0f} s of wall time (×{r['rtf']:.1f}). "
           f"Mission checks: {', '.join(('PASS ' if c['passed'] else 'FAIL ') + c['key'] for c in s.get('checks', []))}.", "",
-          f"- First descent to 25 m settled (|depth error| ≤ 2 m for 60 s) after {_f(r['first_settle_s'], '.0f')} s.",
-          f"- After that, depth error (truth − target) over the whole run: mean {r['depth_err_all']['mean']:+.2f} m, "
+          f"- First descent to 25 m: within {ARRIVED_M:g} m after {_f(r['first_arrival_s'], '.0f')} s; settled "
+          "(|depth error| ≤ 2 m for 60 s) "
+          + (f"after {r['first_settle_s']:.0f} s." if r['first_settle_s'] is not None else "never."),
+          f"- From 60 s after that arrival, depth error (truth − target) over the whole run: mean {r['depth_err_all']['mean']:+.2f} m, "
           f"RMS {r['depth_err_all']['rms']:.2f} m, 95th percentile {r['depth_err_all']['p95_abs']:.2f} m, "
           f"max {r['depth_err_all']['max_abs']:.2f} m; heading error RMS {r['heading_err_rms_deg']:.1f}°.",
           f"- Roll after the first 30 s: mean {r['roll_all']['mean_deg']:+.2f}°, RMS {r['roll_all']['rms_deg']:.2f}°, "
           f"max |roll| {r['roll_all']['max_abs_deg']:.2f}°, 5th–95th percentile {r['roll_all']['p5_deg']:+.1f}° … "
-          f"{r['roll_all']['p95_deg']:+.1f}°, dominant period {_f(r['roll_all']['period_s'], '.1f')} s. Depth error "
-          f"dominant period after settling: {_f(r['depth_period_s'], '.0f')} s. Largest roll of the whole run: {r['roll_peak']['deg']:+.1f}° at "
+          f"{r['roll_all']['p95_deg']:+.1f}°"
+          + (f", oscillating with a period of {_f(r['roll_all']['period_s'], '.1f')} s" if r['roll_all']['oscillates'] else
+             " (no oscillation beyond sensor-scale jitter)")
+          + f". Depth error's dominant period about its mean: {_f(r['depth_period_s'], '.0f')} s. Largest roll of the whole run: {r['roll_peak']['deg']:+.1f}° at "
           f"t = {r['roll_peak']['t_s']:.1f} s, {r['roll_peak']['depth_m']:.1f} m deep.", "",
           "Per heading change (settling = |depth error| within the tolerance for 60 s; heading within 2° for 30 s):", "",
           "| change at s | leg s | heading ° | depth settles (2 m) s | depth settles (0.5 m) s | heading settles s | "
@@ -776,6 +794,12 @@ def report_lawnmower(r: dict, quick: bool, open_loop_roll_deg: float) -> list[st
         L.append(f"| {leg['t_change_s']:.0f} | {leg['leg_s']:.0f} | {leg['target_heading_deg']:.0f} | {_f(leg['settle_2m_s'], '.0f')} | "
                  f"{_f(leg['settle_05m_s'], '.0f')} | {_f(leg['heading_settle_s'], '.0f')} | {_f(w['rms_0_120'], '.2f')} | "
                  f"{_f(w['rms_120_300'], '.2f')} | {_f(w['rms_300_1e+09'], '.2f')} | {_f(w['peak_m'], '.2f')} | {leg['roll_max_deg']:.1f} |")
+    mean_err = r["depth_err_all"]["mean"]
+    if abs(mean_err) > 1.0:
+        L += ["", f"The depth error is biased: mean {mean_err:+.2f} m ({'shallower' if mean_err < 0 else 'deeper'} than "
+              "the target). With the paper's 2 m depth deadband the elevator rests at trim while |error| < 2 m, so the "
+              "ETV's 4.45 N of excess buoyancy carries it to the deadband's edge, where the controller acts only "
+              "enough to stay there."]
     ws = [w for w in r["windows"][1:]]
     early = np.nanmean([w["rms_0_120"] for w in ws]) if ws else math.nan
     late = np.nanmean([w["rms_300_1e+09"] for w in ws]) if ws else math.nan
@@ -783,8 +807,7 @@ def report_lawnmower(r: dict, quick: bool, open_loop_roll_deg: float) -> list[st
           "| paper (§5) | ours |", "|---|---|",
           f"| \"oscillations in depth only after a change in target heading\" | depth-error RMS in the first 120 s after a "
           f"heading change (excluding the initial descent) {_f(early, '.2f')} m, against {_f(late, '.2f')} m from 300 s on |",
-          f"| \"damped after a few minutes\" | depth settles within 0.5 m after "
-          f"{', '.join(_f(l['settle_05m_s'], '.0f') for l in r['legs'][1:]) or '—'} s of each change |",
+          f"| \"damped after a few minutes\" | {_settle_summary(r['legs'][1:])} |",
           f"| \"roll can be almost completely eliminated with closed-loop control\" | max \\|roll\\| "
           f"{r['roll_all']['max_abs_deg']:.1f}°, mean {r['roll_all']['mean_deg']:+.1f}°, RMS {r['roll_all']['rms_deg']:.2f}° "
           f"after 30 s; open loop (§1) the same vehicle settles at {open_loop_roll_deg:+.1f}° without oscillating, so "
@@ -792,7 +815,8 @@ def report_lawnmower(r: dict, quick: bool, open_loop_roll_deg: float) -> list[st
           + (f"Closed loop, roll oscillates (RMS {r['roll_all']['rms_deg']:.1f}° against the open-loop "
              f"{abs(open_loop_roll_deg):.1f}° offset): the controller adds roll rather than removing it." if
              r['roll_all']['rms_deg'] > abs(open_loop_roll_deg) + 1.0 else
-             "Closed-loop roll RMS is within 1° of the open-loop roll offset or below it.") + " |",
+             f"The roll loop holds roll at {r['roll_all']['mean_deg']:+.1f}° (open loop {open_loop_roll_deg:+.1f}°); "
+             "it acts only beyond its 1° threshold.") + " |",
           "", "The controller is being tuned by another engineer; these numbers are what the code did in this run.", ""]
     return L
 
@@ -806,7 +830,7 @@ def report_vehicles(r: dict) -> list[str]:
     for name, v in r.items():
         d = v["divergence"]
         L += [f"**{name}, fins at zero, open loop from cruise:** |yaw rate| first exceeds 5°/s at "
-              f"{_f(d['t_r5_s'], '.1f', 'never (120 s)')} s; after 120 s r = {d['r_end_deg_s']:+.1f}°/s, u = {d['u_end']:.2f} m/s, "
+              + (f"{d['t_r5_s']:.1f} s" if d['t_r5_s'] is not None else "no time in 120 s") + f"; after 120 s r = {d['r_end_deg_s']:+.1f}°/s, u = {d['u_end']:.2f} m/s, "
               f"roll {d['roll_end']:+.1f}°.", ""]
     L += ["### Steady speed against RPM", "",
           "Force balance: the surge speed where the net body-X force of straight, level flight is zero "
@@ -906,7 +930,7 @@ def report_numerics(r: dict) -> list[str]:
     L += ["", "Away from θ = ±90° both are the same ODE in different coordinates, so the differences are RK4 "
           "truncation errors of two parameterisations.", "",
           f"**Where Euler breaks.** 30 s runs from pitch {SWEEP_PITCH0_DEG:g}° (nose down), roll 5°, 2 m/s, 880 RPM, with an initial "
-          "pitch rate q₀ that drives the vehicle towards and through the vertical. \"closest\" = 90° − max |θ| of the "
+          "pitch rate q₀ that drives the vehicle towards and through the vertical. \"closest\" = 90° − max |θ| over the 0.1 s samples of the "
           "quaternion run (0 = passes through the vertical); the quaternion run's own step error (h = 0.1 against "
           "0.01 s) is the reference for what an acceptable difference is.", "",
           "| q₀ °/s | min pitch ° | closest to vertical ° | Euler status | Euler vs quaternion: max attitude diff ° | "
