@@ -613,6 +613,8 @@ def run(vehicle: Vehicle, link: HilSocket, pollers: Sequence[Callable[[], None]]
         vehicle.fail_safe("terminated")
         return EXIT_OK
     finally:
+        for g in gcs:  # the fail-safe's STATUSTEXT and disarmed HEARTBEAT reach the GCS before exit
+            _guarded(vehicle, lambda: g.poll(max(monotonic(), g.next_deadline_s())))
         if main_thread:
             signal.signal(signal.SIGTERM, old_term)
 

@@ -157,3 +157,29 @@ def fly(procs: Procs, log: Path, *, sim_extra: Sequence[str] = (), via=None, dur
     rc = sim.wait(wall_s)
     ap.stop()
     return rc, sim, ap
+
+
+RUN_S = 20.0          # sim seconds of the reference runs (200 lockstep steps)
+RUN_SEED = 7
+
+
+@pytest.fixture(scope="session")
+def clean_run(tmp_path_factory) -> Path:
+    """The unimpaired reference run's log (short_dive, seed 7, 20 s), shared by the comparisons."""
+    tmp = tmp_path_factory.mktemp("clean")
+    ps = Procs(tmp)
+    try:
+        log = tmp / "clean.mcap"
+        rc, sim, _ = fly(ps, log, duration_s=RUN_S, seed=RUN_SEED)
+        assert rc == 0, sim.err
+    finally:
+        ps.close()
+    return log
+
+
+def states(log: Path) -> list[dict]:
+    return topic_data(log, "/sim/state")
+
+
+def applied(log: Path) -> list[list[float]]:
+    return [m["applied"] for m in topic_data(log, "/sim/actuators")]
