@@ -13,6 +13,7 @@ import argparse
 import multiprocessing as mp
 import socket
 import sys
+import struct
 import tempfile
 import time
 from pathlib import Path
@@ -26,6 +27,7 @@ from sitl.environment import Environment
 from sitl.hil import codec
 from sitl.hil.ap_status import decode_ap_status
 from sitl.hil.transport import UdpTransport
+from sitl.log.mavframes import split_frames
 from sitl.log.writer import RunLog
 from sitl.params import load_vehicle
 from sitl.runner import NullLog, RunConfig, SitlRunner, run_metadata
@@ -34,8 +36,26 @@ from sitl.sensors import SensorParams, SensorRngs, initial_sensor_state, sample_
 CONTROLS = [0.4, 0.05, 0.05, -0.1, -0.1]
 
 
-def responder(address: tuple[str, int], ready: "mp.synchronize.Event") -> None:
-    """Answer every step datagram until the simulator stops sending (2 s of silence)."""
+HIL_SENSOR_ID = 107
+
+
+def _step_time_usec(datagram: bytes) -> int | None:
+    """time_usec of the step datagram's HIL_SENSOR, read from the raw frame (no CRC check: the
+    cheapest possible autopilot, so that the figures show the simulator's own cost)."""
+    for f in split_frames(datagram):
+        if f.msgid == HIL_SENSOR_ID:
+            return struct.unpack_from("<Q", f.data[10:10 + f.payload_len].ljust(8, b"\0"))[0]
+    return None
+
+
+def _decoded_time_usec(datagram: bytes, rx) -> int | None:
+    frame, _ = codec.decode_step(datagram, rx)
+    return None if frame is None else frame.time_usec
+
+
+def responder(address: tuple[str, int], ready: "mp.synchronize.Event", fast: bool = True) -> None:
+    """Answer every step datagram until the simulator stops sending (2 s of silence).
+    ``fast=False`` decodes the whole datagram with pymavlink as a real autopilot would."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     sock.bind(("127.0.0.1", 0))
     tx, rx = codec.make_mav(1, 1), codec.make_mav(1, 1)
@@ -49,18 +69,19 @@ def responder(address: tuple[str, int], ready: "mp.synchronize.Event") -> None:
             data, src = sock.recvfrom(65535)
         except socket.timeout:
             break
-        frame, _ = codec.decode_step(data, rx)
-        if frame is None:
+        time_usec = _step_time_usec(data) if fast else _decoded_time_usec(data, rx)
+        if time_usec is None:
             continue
-        answer = cache.get(frame.time_usec)
+        answer = cache.get(time_usec)
         if answer is None:
-            answer = codec.encode_reply(frame.time_usec, CONTROLS, tx, ap_status=status)
-            cache = {frame.time_usec: answer}
+            answer = codec.encode_reply(time_usec, CONTROLS, tx, ap_status=status)
+            cache = {time_usec: answer}
         sock.sendto(answer, src)
     sock.close()
 
 
-def lockstep_rate(params, env: Environment, steps: int, log_path: Path | None) -> tuple[float, float, float]:
+def lockstep_rate(params, env: Environment, steps: int, log_path: Path | None,
+                  fast_responder: bool = True) -> tuple[float, float, float]:
     """(steps/s, wall µs/step, simulator CPU µs/step) of a full lockstep run against the responder
     process. The CPU figure (this process only) does not depend on what else the machine runs."""
     transport = UdpTransport("127.0.0.1", 0)
@@ -70,7 +91,7 @@ def lockstep_rate(params, env: Environment, steps: int, log_path: Path | None) -
     log = (RunLog(log_path, metadata={"sitl.run": run_metadata(params, env, sp, config, x0, "udp:bench")},
                   now_fn=clock.monotonic) if log_path else NullLog())
     ready = mp.Event()
-    proc = mp.Process(target=responder, args=(transport.address, ready), daemon=True)
+    proc = mp.Process(target=responder, args=(transport.address, ready, fast_responder), daemon=True)
     proc.start()
     ready.wait(10.0)
     t0, c0 = clock.monotonic(), time.process_time()
@@ -156,15 +177,19 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--steps", type=int, default=2000)
     ap.add_argument("--vehicle", default="etv")
     ap.add_argument("--calls", type=int, default=500, help="calls per component timing")
+    ap.add_argument("--pymavlink-responder", action="store_true",
+                    help="the responder decodes each step datagram with pymavlink (slower, like a real autopilot)")
     args = ap.parse_args(argv)
     params = load_vehicle(args.vehicle)
     env = Environment()
-    print(f"vehicle {params.name}, dt 0.1 s, {args.steps} lockstep steps, responder in a separate process")
+    print(f"vehicle {params.name}, dt 0.1 s, {args.steps} lockstep steps, responder in a separate process "
+          f"({'pymavlink decoding' if args.pymavlink_responder else 'minimal raw-frame responder'})")
     costs = component_costs(params, env, args.calls)
     with tempfile.TemporaryDirectory() as tmp:
-        rate_log, us_log, cpu_log = lockstep_rate(params, env, args.steps, Path(tmp) / "bench.mcap")
+        fast = not args.pymavlink_responder
+        rate_log, us_log, cpu_log = lockstep_rate(params, env, args.steps, Path(tmp) / "bench.mcap", fast)
         size = (Path(tmp) / "bench.mcap").stat().st_size
-    rate_nolog, us_nolog, cpu_nolog = lockstep_rate(params, env, args.steps, None)
+    rate_nolog, us_nolog, cpu_nolog = lockstep_rate(params, env, args.steps, None, fast)
     print(f"lockstep, full MCAP logging : {rate_log:8.0f} steps/s  ({us_log:7.1f} µs/step wall, "
           f"×{rate_log * 0.1:.0f} real time at dt 0.1 s; simulator CPU {cpu_log:.1f} µs/step; "
           f"log {size / args.steps:.0f} B/step)")

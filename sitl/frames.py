@@ -51,7 +51,7 @@ def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.nda
 
 def rotation_from_quat(q: np.ndarray) -> np.ndarray:
     """R_nb from a quaternion q_nb (w, x, y, z); q need not be exactly unit (it is normalised)."""
-    w, x, y, z = q
+    w, x, y, z = np.asarray(q, dtype=float).tolist()  # Python floats: numpy scalars are slow
     n = w * w + x * x + y * y + z * z
     s = 2.0 / n
     return np.array(
@@ -65,7 +65,7 @@ def rotation_from_quat(q: np.ndarray) -> np.ndarray:
 
 def euler_from_quat(q: np.ndarray) -> np.ndarray:
     """(roll, pitch, yaw) in rad from q_nb; yaw in (−π, π], pitch clipped to [−π/2, π/2]."""
-    w, x, y, z = q
+    w, x, y, z = np.asarray(q, dtype=float).tolist()
     n = w * w + x * x + y * y + z * z
     roll = math.atan2(2.0 * (w * x + y * z), n - 2.0 * (x * x + y * y))
     sinp = max(-1.0, min(1.0, 2.0 * (w * y - z * x) / n))
@@ -76,8 +76,8 @@ def euler_from_quat(q: np.ndarray) -> np.ndarray:
 
 def quat_derivative(q: np.ndarray, omega_body: np.ndarray) -> np.ndarray:
     """q̇ = ½ q ⊗ (0, ω) for body rates ω (rad/s, FRD). Non-singular at any attitude."""
-    w, x, y, z = q
-    p, qq, r = omega_body
+    w, x, y, z = np.asarray(q, dtype=float).tolist()
+    p, qq, r = np.asarray(omega_body, dtype=float).tolist()
     return 0.5 * np.array(
         [
             -x * p - y * qq - z * r,

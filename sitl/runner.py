@@ -350,13 +350,13 @@ class SitlRunner:
         """HIL controls[0:5] when armed (zeros when disarmed or no reply yet), with warnings."""
         if reply is None or reply.time_usec is None:
             return np.zeros(st.NU_INPUT), None, 0, 0
-        norm = np.array(reply.controls[: st.NU_INPUT], dtype=float)
-        if not reply.armed:
-            norm[:] = 0.0
-        if np.isnan(norm).any():
+        values = [float(v) for v in reply.controls[: st.NU_INPUT]] if reply.armed else [0.0] * len(
+            reply.controls[: st.NU_INPUT])
+        norm = np.array(values, dtype=float)
+        if any(v != v for v in values):
             self.stats.nan_controls += 1
             self._warn("nan", f"NaN in HIL controls at time_usec={reply.time_usec}: treated as 0")
-        elif (np.abs(norm) > 1.0).any():
+        elif any(abs(v) > 1.0 for v in values):
             self.stats.clipped_controls += 1
             self._warn("clip", f"HIL controls outside -1..1 at time_usec={reply.time_usec}: clipped")
         return norm, reply.controls, reply.mode, reply.flags

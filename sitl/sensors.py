@@ -297,7 +297,7 @@ def sample_sensors(step: int, t_s: float, dt_s: float, x: np.ndarray, specific_f
     depth = st.depth_m(x)
     omega_body = np.asarray(x[st.OMEGA], dtype=float)
     v_body = np.asarray(x[st.VEL], dtype=float)
-    noise: dict[str, tuple[float, ...]] = {}
+    noise: dict[str, Any] = {}  # name -> the noise drawn (array or tuple)
     fields = 0
     s = sensor_state
 
@@ -307,26 +307,26 @@ def sample_sensors(step: int, t_s: float, dt_s: float, x: np.ndarray, specific_f
         n_gyr = _noise(rngs.imu, sp.gyro_noise_rad_s, 3, on)
         accel = np.asarray(specific_force_body, dtype=float) + s.accel_bias_m_s2 + n_acc
         gyro = omega_body + s.gyro_bias_rad_s + n_gyr
-        noise["accel_m_s2"] = tuple(n_acc)
-        noise["gyro_rad_s"] = tuple(n_gyr)
+        noise["accel_m_s2"] = n_acc
+        noise["gyro_rad_s"] = n_gyr
         fields |= FIELDS_ACCEL | FIELDS_GYRO
         bias_dt = 0.0 if s.last_imu_t_us is None else (time_usec - s.last_imu_t_us) * 1e-6
         accel_bias, gyro_bias = s.accel_bias_m_s2, s.gyro_bias_rad_s
         if on and bias_dt > 0.0:
             accel_bias = accel_bias + _noise(rngs.imu, sp.accel_bias_walk_m_s2_sqrt_s * math.sqrt(bias_dt), 3, on)
             gyro_bias = gyro_bias + _noise(rngs.imu, sp.gyro_bias_walk_rad_s_sqrt_s * math.sqrt(bias_dt), 3, on)
-        s = dataclasses.replace(s, held_accel_m_s2=accel, held_gyro_rad_s=gyro, last_imu_t_us=time_usec)
+        last_imu = time_usec
     else:
         accel, gyro = s.held_accel_m_s2, s.held_gyro_rad_s
         accel_bias, gyro_bias = s.accel_bias_m_s2, s.gyro_bias_rad_s
+        last_imu = s.last_imu_t_us
 
     # Magnetometer: earth field rotated into body
     if is_due(time_usec, dt_usec, sp.mag_rate_hz):
         n_mag = _noise(rngs.mag, sp.mag_noise_gauss, 3, on)
         mag = R_nb.T @ np.asarray(env.mag_field_ned_gauss, dtype=float) + n_mag
-        noise["mag_gauss"] = tuple(n_mag)
+        noise["mag_gauss"] = n_mag
         fields |= FIELDS_MAG
-        s = dataclasses.replace(s, held_mag_gauss=mag)
     else:
         mag = s.held_mag_gauss
 
@@ -339,7 +339,6 @@ def sample_sensors(step: int, t_s: float, dt_s: float, x: np.ndarray, specific_f
         noise["abs_pressure_hpa"] = (n_p,)
         noise["temperature_c"] = (n_t,)
         fields |= FIELDS_BARO
-        s = dataclasses.replace(s, held_baro=baro)
     else:
         baro = s.held_baro
 
@@ -371,11 +370,12 @@ def sample_sensors(step: int, t_s: float, dt_s: float, x: np.ndarray, specific_f
         noise["gps_pos_ned_m"] = tuple(n_pos)
         noise["gps_vel_ned_m_s"] = tuple(n_vel)
 
-    s = dataclasses.replace(s, accel_bias_m_s2=accel_bias, gyro_bias_rad_s=gyro_bias)
+    s = SensorState(accel_bias, gyro_bias, last_imu, accel, gyro, mag, baro)  # the state after step k
     frame = SensorFrame(step=step, t_s=t_s, time_usec=time_usec, accel_m_s2=accel, gyro_rad_s=gyro,
                         mag_gauss=mag, abs_pressure_hpa=float(baro[0]), pressure_alt_m=float(baro[1]),
                         temperature_c=float(baro[2]), fields_updated=fields, gps=gps, dvl=dvl,
                         altimeter=alt, accel_bias_m_s2=sensor_state.accel_bias_m_s2,
                         gyro_bias_rad_s=sensor_state.gyro_bias_rad_s,
-                        noise={k: tuple(float(a) for a in v) for k, v in noise.items()})
+                        noise={k: tuple(v.tolist()) if type(v) is np.ndarray else tuple(float(a) for a in v)
+                               for k, v in noise.items()})
     return frame, s

@@ -115,9 +115,7 @@ def _pack(mav: mavlink2.MAVLink, cls: type, *args: Any) -> bytes:
         else:
             values.append(args[i])
     payload = cls.unpacker.pack(*values)  # type: ignore[attr-defined]
-    plen = len(payload)
-    while plen > 1 and payload[plen - 1] == 0:
-        plen -= 1
+    plen = len(payload.rstrip(b"\x00")) or 1  # MAVLink 2 drops trailing zero bytes, keeps at least one
     msgid = cls.id  # type: ignore[attr-defined]
     frame = _V2_HEADER.pack(MAVLINK_V2_MARKER, plen, 0, 0, mav.seq, mav.srcSystem, mav.srcComponent,
                             msgid & 0xFFFF, msgid >> 16) + payload[:plen]
