@@ -2,7 +2,8 @@
 
 Measures the ETV (or another vehicle) at h = 0.1 s cruising at 880 RPM with a turn and a dive
 commanded, and splits one derivative evaluation into its force groups. Numbers, not assertions:
-compare them release to release (docs/performance.md records them with the machine).
+compare them release to release (docs/performance.md records them with the machine). Times are
+CPU time of this process, so a busy shared machine changes them less than wall time would.
 """
 
 from __future__ import annotations
@@ -15,27 +16,29 @@ import numpy as np
 
 from sitl import dynamics, forces, frames, mixing, state
 from sitl.environment import Environment
+from sitl.flatparams import flat
 from sitl.params import load_vehicle
 
 
 def _rate(fn, min_time_s: float) -> float:
-    """Calls per second of fn() over at least min_time_s (best of 3 batches)."""
+    """Calls per second of fn() over at least min_time_s (best of 3 batches), on this process's
+    CPU time (`time.process_time`), so that other work on a shared machine does not count."""
     n = 1
     while True:
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(n):
             fn()
-        dt = time.perf_counter() - t0
+        dt = time.process_time() - t0
         if dt >= min_time_s / 3:
             break
         n *= 2
     best = dt
     for _ in range(2):
-        t0 = time.perf_counter()
+        t0 = time.process_time()
         for _ in range(n):
             fn()
-        best = min(best, time.perf_counter() - t0)
-    return n / best
+        best = min(best, time.process_time() - t0)
+    return n / max(best, 1e-9)
 
 
 def physics_figures(vehicle: str = "etv", h: float = 0.1, min_time_s: float = 1.0) -> dict[str, float]:
@@ -49,21 +52,24 @@ def physics_figures(vehicle: str = "etv", h: float = 0.1, min_time_s: float = 1.
         box["x"] = dynamics.step(box["t"], box["x"], u, h, params, env)
         box["t"] += h
 
-    R = frames.rotation_from_quat(x[state.QUAT])
-    nu = x[7:13]
+    fp = flat(params)
+    xs, us = x.tolist(), u.tolist()
+    u_, v_, w_, p_, q_, r_ = xs[7:13]
+    k0, k1, k2 = frames.rotation_from_quat(x[state.QUAT])[2].tolist()
     out = {
         "rk4_steps_per_s": _rate(one_step, min_time_s),
         "derivative_evals_per_s": _rate(lambda: dynamics.derivatives(0.0, x, u, params, env), min_time_s / 2),
     }
     out["real_time_factor"] = out["rk4_steps_per_s"] * h
     out["us_per_step"] = 1e6 / out["rk4_steps_per_s"]
-    parts = {
-        "hydrostatics": lambda: forces.hydrostatics(R, 20.0, params),
-        "fins": lambda: forces.fin_forces(nu, u[1:5], params, env.rho_kg_m3),
-        "propeller": lambda: forces.propeller(u[0], nu[0], params),
-        "damping": lambda: forces.damping(nu, params),
-        "coriolis": lambda: forces.coriolis(nu, nu, None, params),
-        "rotation": lambda: frames.rotation_from_quat(x[state.QUAT]),
+    nu = tuple(xs[7:13])
+    parts = {  # the float cores one derivative calls
+        "hydrostatics": lambda: forces.hydrostatics_f(k0, k1, k2, 20.0, fp),
+        "fins": lambda: forces.fin_forces_f(u_, v_, w_, p_, q_, r_, us[1:5], fp, env.rho_kg_m3, k0, k1, k2, 20.0),
+        "propeller": lambda: forces.propeller_f(us[0], u_, fp),
+        "damping": lambda: forces.damping_f(u_, v_, w_, p_, q_, r_, fp),
+        "coriolis": lambda: forces.coriolis_f(nu, None, None, fp),
+        "mass_inverse": lambda: fp.mass_inverse(*nu),
     }
     for name, fn in parts.items():
         out[f"us_{name}"] = 1e6 / _rate(fn, min_time_s / 6)
@@ -85,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError("--dt and --time must be > 0")
     f = physics_figures(args.vehicle, args.dt, args.time)
     print(f"machine: {platform.machine()} {platform.processor() or ''} python {platform.python_version()} numpy {np.__version__}")
-    print(f"physics ({args.vehicle}, h = {args.dt:g} s, RK4):")
+    print(f"physics ({args.vehicle}, h = {args.dt:g} s, RK4; CPU time of this process):")
     print(f"  RK4 steps/s            {f['rk4_steps_per_s']:10.0f}   ({f['us_per_step']:.1f} µs/step)")
     print(f"  real-time factor       {f['real_time_factor']:10.0f}×")
     print(f"  derivative evals/s     {f['derivative_evals_per_s']:10.0f}   ({1e6 / f['derivative_evals_per_s']:.1f} µs each, 4 per step)")

@@ -90,8 +90,10 @@ def _evaluate_flat(x: list[float], u: list[float], fp: FlatParams, env: Environm
     F_p = forces.propeller_f(u[0], ur, fp)
     F_d = forces.damping_f(ur, vr, wr, p, q, r, fp)
     F_c = forces.coriolis_f(nu, nu_r, vc_dot_b, fp)
-    F_contact = forces.seafloor_contact_f((R00, R01, R02, R10, R11, R12, R20, R21, R22), depth, vn, ve, vd,
-                                          fp, env.seafloor_depth_m)
+    F_contact = None
+    if depth + fp.hull_radius_m > env.seafloor_depth_m:  # touching: the same test as in seafloor_contact_f
+        F_contact = forces.seafloor_contact_f((R00, R01, R02, R10, R11, R12, R20, R21, R22), depth, vn, ve, vd,
+                                              fp, env.seafloor_depth_m)
     total = [F_h[0] + F_f[0] + F_p[0] + F_d[0] + F_c[0], F_h[1] + F_f[1] + F_p[1] + F_d[1] + F_c[1],
              F_h[2] + F_f[2] + F_p[2] + F_d[2] + F_c[2], F_h[3] + F_f[3] + F_p[3] + F_d[3] + F_c[3],
              F_h[4] + F_f[4] + F_p[4] + F_d[4] + F_c[4], F_h[5] + F_f[5] + F_p[5] + F_d[5] + F_c[5]]

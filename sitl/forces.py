@@ -51,7 +51,7 @@ def submerged_fraction(depth_m: float, hull_radius_m: float) -> float:
 def hydrostatics_f(k0: float, k1: float, k2: float, depth_m: float, fp: FlatParams) -> Wrench:
     """F_H from the NED down axis in body (k = R_nbᵀ e3 = row 2 of R_nb); see :func:`hydrostatics`."""
     W = fp.weight_n
-    B = fp.buoyancy_n * submerged_fraction(depth_m, fp.hull_radius_m)
+    B = fp.buoyancy_n if depth_m >= fp.hull_radius_m else fp.buoyancy_n * submerged_fraction(depth_m, fp.hull_radius_m)
     f0, f1, f2 = W * k0, W * k1, W * k2
     b0, b1, b2 = -B * k0, -B * k1, -B * k2
     g0, g1, g2 = fp.r_g_m
@@ -101,7 +101,7 @@ def fin_forces_f(u: float, v: float, w: float, p: float, q: float, r: float, fin
     cl_t, cd_t = fp.fin_cl, fp.fin_cd
     last = len(cl_t) - 1
     half_rho = 0.5 * rho_kg_m3
-    atan2, sqrt = math.atan2, math.sqrt
+    atan2, sqrt, step = math.atan2, math.sqrt, FIN_TABLE_STEP_RAD
     X = Y = Z = K = M = N = 0.0
     for (rx, ry, rz, n1, n2, area), delta in zip(fp.fins, fin_rad):
         if local:
@@ -119,7 +119,7 @@ def fin_forces_f(u: float, v: float, w: float, p: float, q: float, r: float, fin
                 continue
             alpha = delta
             sg, cg = 0.0, 1.0
-        xi = (alpha if alpha >= 0 else -alpha) / FIN_TABLE_STEP_RAD
+        xi = (alpha if alpha >= 0 else -alpha) / step
         i = int(xi)
         if i >= last:
             cl, cd = cl_t[last], cd_t[last]
