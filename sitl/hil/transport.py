@@ -6,7 +6,9 @@ Whole datagrams only: one `send` is one step's frames; one `recv` returns one da
 from __future__ import annotations
 
 import socket
+import sys
 from dataclasses import dataclass
+from typing import Callable
 
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 4560
@@ -41,9 +43,12 @@ class Datagram:
 
 
 class UdpTransport:
-    """A bound UDP socket that answers the peer it was last told about."""
+    """A bound UDP socket that answers its peer: the first address it is told about. Once the
+    peer is known, datagrams from any other address are dropped here (counted in `foreign`, with
+    a rate-limited warning), so a third party can neither steer the run nor hijack the link."""
 
-    def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT) -> None:
+    def __init__(self, host: str = DEFAULT_HOST, port: int = DEFAULT_PORT, *,
+                 warn: Callable[[str], None] | None = None) -> None:
         self._sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         try:
             self._sock.bind((host, port))
@@ -51,6 +56,8 @@ class UdpTransport:
             self._sock.close()
             raise HilAddressError(f"cannot bind HIL socket udp:{host}:{port}: {exc.strerror or exc}") from None
         self.peer: Address | None = None
+        self.foreign = 0
+        self._warn = warn if warn is not None else (lambda text: print(f"auv-sitl: {text}", file=sys.stderr))
         self._timeout: float | None = -1.0
 
     @property
@@ -60,8 +67,9 @@ class UdpTransport:
         return host, port
 
     def set_peer(self, addr: Address) -> None:
-        """Remember `addr` (the source of the last valid datagram) as the reply address."""
-        self.peer = addr
+        """Remember `addr` (the source of the first valid datagram) as the reply address."""
+        if self.peer is None:
+            self.peer = addr
 
     def send(self, data: bytes) -> bool:
         """Send one datagram to the peer; False when no peer is known or the send failed."""
@@ -74,7 +82,8 @@ class UdpTransport:
         return True
 
     def recv(self, timeout_s: float) -> Datagram | None:
-        """One datagram, or None after `timeout_s` wall seconds (0 = poll)."""
+        """One datagram, or None after `timeout_s` wall seconds (0 = poll) or for a datagram
+        from an address other than the peer."""
         timeout = max(0.0, timeout_s)
         if timeout != self._timeout:
             self._sock.settimeout(timeout)
@@ -86,7 +95,14 @@ class UdpTransport:
         except OSError:
             # e.g. ICMP port-unreachable reported on some platforms: not a datagram
             return None
-        return Datagram(bytes(data), (source[0], source[1]))
+        src = (source[0], source[1])
+        if self.peer is not None and src != self.peer:
+            self.foreign += 1
+            if self.foreign <= 5 or self.foreign % 100 == 0:
+                self._warn(f"ignored datagram from {src[0]}:{src[1]}: the HIL peer is {self.peer[0]}:{self.peer[1]}"
+                           + (f" (×{self.foreign})" if self.foreign > 5 else ""))
+            return None
+        return Datagram(bytes(data), src)
 
     def close(self) -> None:
         self._sock.close()

@@ -182,4 +182,4 @@ def states(log: Path) -> list[dict]:
 
 
 def applied(log: Path) -> list[list[float]]:
-    return [m["applied"] for m in topic_data(log, "/sim/actuators")]
+    return [list(m["applied"].values()) for m in topic_data(log, "/sim/actuators")]
