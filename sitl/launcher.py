@@ -36,6 +36,7 @@ from typing import Any
 from sitl import clock
 from sitl.mission_report import MissionReport, analyse, format_report, merge_checks, trace_from_log
 from sitl.params import load_vehicle
+from sitl.sensors import sensor_params_from_mapping
 
 EXIT_CHECK_FAILED = 1
 EXIT_USAGE = 2
@@ -170,6 +171,7 @@ class _Progress:
 def run_mission(a: argparse.Namespace) -> RunOutcome:
     """Fly ``a.mission``; returns the outcome (raises ValueError for bad input)."""
     params = load_vehicle(a.vehicle)
+    sensor_params_from_mapping(params.sensors, source=str(params.source))  # the simulator's check, before it starts
     fin_max_deg = math.degrees(min(f.max_deflection_rad for f in params.fins))
     kind, file_duration, file_checks = load_mission(a.mission, params.propeller.max_rpm, fin_max_deg)
     checks = merge_checks(file_checks, parse_key_values(a.check, "--check"))
@@ -209,9 +211,15 @@ def run_mission(a: argparse.Namespace) -> RunOutcome:
                 sim_rc = sim.wait(timeout=0.2)
                 break
             except subprocess.TimeoutExpired:
-                if ap.poll() is not None and ap.returncode not in (0,):
-                    # the autopilot died first: the simulator will report it lost within seconds
-                    pass
+                if ap.poll() == EXIT_USAGE:
+                    # the autopilot refused its command line (e.g. a parameter value): stop at once
+                    # instead of waiting for the simulator's connect timeout
+                    sim.send_signal(signal.SIGINT)
+                    sim.wait(timeout=15)
+                    for r in readers:
+                        r.join(timeout=2)
+                    detail = next((l for l in reversed(ap_lines) if l.strip()), "the autopilot refused its arguments")
+                    raise ValueError(detail.strip().removeprefix("autopilot: error: "))
     except KeyboardInterrupt:
         interrupted = True
         for proc in (sim, ap):
