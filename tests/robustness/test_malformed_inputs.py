@@ -1,0 +1,59 @@
+"""Malformed mission, plan and vehicle files through `auv-sitl run`: exit 2, exactly one line
+naming the file (and line / item / key), nothing started, no log. The table is
+`malformed_cases.CASES`, rendered in docs/robustness.md."""
+
+from __future__ import annotations
+
+import subprocess
+
+import pytest
+
+from sitl import cli
+
+from .conftest import PY, ENV
+from .malformed_cases import BEGIN, CASES, DOC, END, GOOD_CSV, render_table, suffix
+
+
+def matches(line: str, expected: str) -> bool:
+    return line.startswith(expected[:-1]) if expected.endswith("…") else line == expected
+
+
+@pytest.mark.parametrize("case", CASES, ids=[c.name for c in CASES])
+def test_malformed_file_is_one_exact_line_and_nothing_runs(case, tmp_path, capsys, monkeypatch):
+    bad = tmp_path / f"{case.name}{suffix(case.kind)}"
+    bad.write_text(case.text)
+    mission = tmp_path / "good.csv"
+    mission.write_text(GOOD_CSV)
+    log = tmp_path / "never.mcap"
+    started: list = []
+    monkeypatch.setattr(subprocess, "Popen", lambda *a, **k: started.append(a) or pytest.fail("a process started"))
+    argv = ["run", str(mission if case.kind == "vehicle" else bad), "--log", str(log), "--no-progress"]
+    if case.kind == "vehicle":
+        argv += ["--vehicle", str(bad)]
+    rc = cli.main(argv)
+    out, err = capsys.readouterr()
+    lines = err.strip().splitlines()
+    assert rc == 2
+    assert len(lines) == 1 and matches(lines[0], case.message.replace("{file}", str(bad))), lines
+    assert not started and not log.exists() and "Traceback" not in err
+
+
+@pytest.mark.udp
+def test_the_real_command_line_prints_the_same_line(tmp_path):
+    case = next(c for c in CASES if c.name == "toml_unknown_sensor")   # the one that used to start the simulator
+    bad = tmp_path / "v.toml"
+    bad.write_text(case.text)
+    mission = tmp_path / "good.csv"
+    mission.write_text(GOOD_CSV)
+    p = subprocess.run([PY, "-m", "sitl.cli", "run", str(mission), "--vehicle", str(bad), "--log",
+                        str(tmp_path / "never.mcap"), "--no-progress"], capture_output=True, text=True,
+                       timeout=60, env=ENV)
+    lines = p.stderr.strip().splitlines()
+    assert p.returncode == 2 and len(lines) == 1 and matches(lines[0], case.message.replace("{file}", str(bad)))
+    assert not (tmp_path / "never.mcap").exists()
+
+
+def test_docs_table_is_up_to_date():
+    text = DOC.read_text()
+    assert BEGIN in text and END in text
+    assert f"{BEGIN}\n{render_table()}\n{END}" in text, "run: python -m tests.robustness.malformed_cases"
