@@ -26,7 +26,7 @@ from sitl import state as st
 from sitl.environment import Environment
 from sitl.hil import codec
 from sitl.hil.ap_status import decode_ap_status
-from sitl.hil.transport import UdpTransport
+from sitl.hil.transport import Datagram, UdpTransport
 from sitl.log.mavframes import split_frames
 from sitl.log.writer import RunLog
 from sitl.params import load_vehicle
@@ -103,6 +103,45 @@ def lockstep_rate(params, env: Environment, steps: int, log_path: Path | None,
         print(f"warning: run stopped early: {result.status.value}: {result.reason}", file=sys.stderr)
     n = max(1, result.steps)
     return result.steps / wall, wall / n * 1e6, cpu / n * 1e6
+
+
+class LoopTransport:
+    """An in-process stand-in for `UdpTransport` and the responder: each step datagram is answered
+    at once (no sockets, no second process), so a run measures the simulator's own CPU per step."""
+
+    def __init__(self) -> None:
+        self.address = ("127.0.0.1", 0)
+        self.peer: tuple[str, int] | None = ("127.0.0.1", 9)
+        self._tx = codec.make_mav(1, 1)
+        self._pending = [codec.encode_autopilot_heartbeat(self._tx)]
+        self._status = [0.0] * 58
+
+    def set_peer(self, addr: tuple[str, int]) -> None:
+        self.peer = addr
+
+    def send(self, data: bytes) -> bool:
+        t_us = _step_time_usec(data)
+        if t_us is not None:
+            self._pending.append(codec.encode_reply(t_us, CONTROLS, self._tx, ap_status=self._status))
+        return True
+
+    def recv(self, timeout_s: float) -> Datagram | None:
+        return Datagram(self._pending.pop(0), ("127.0.0.1", 9)) if self._pending else None
+
+    def close(self) -> None:
+        pass
+
+
+def in_process_us(params, env: Environment, steps: int, log_path: Path | None) -> float:
+    """CPU µs per step of a lockstep run against `LoopTransport` (includes its reply encoding)."""
+    config = RunConfig(dt_s=0.1, duration_s=steps * 0.1)
+    sp = SensorParams()
+    x0 = st.make_state(pos_ned_m=(0, 0, 10.0))
+    log = (RunLog(log_path, metadata={"sitl.run": run_metadata(params, env, sp, config, x0, "udp:bench")},
+                  now_fn=clock.monotonic) if log_path else NullLog())
+    c0 = time.process_time()
+    result = SitlRunner(params, env, sp, config, LoopTransport(), log, x0=x0).run()  # type: ignore[arg-type]
+    return (time.process_time() - c0) / max(1, result.steps) * 1e6
 
 
 def per_call_us(fn: Callable[[], object], n: int) -> float:
@@ -195,6 +234,11 @@ def main(argv: list[str] | None = None) -> int:
           f"log {size / args.steps:.0f} B/step)")
     print(f"lockstep, no logging        : {rate_nolog:8.0f} steps/s  ({us_nolog:7.1f} µs/step wall; "
           f"simulator CPU {cpu_nolog:.1f} µs/step)")
+    with tempfile.TemporaryDirectory() as tmp:
+        inproc_log = in_process_us(params, env, args.steps, Path(tmp) / "inproc.mcap")
+    inproc_nolog = in_process_us(params, env, args.steps, None)
+    print(f"in-process lockstep (no sockets): {inproc_log:7.1f} µs/step CPU with logging, {inproc_nolog:7.1f} "
+          f"without  (2 h = 72,000 steps: {72000 * inproc_log * 1e-6:.0f} s of simulator CPU)")
     print("per-step CPU cost of each stage (µs, best of 3):")
     for name, us in costs.items():
         print(f"  {name:36s} {us:8.1f}")

@@ -110,6 +110,11 @@ def _nonfinite_paths(obj: Any, prefix: str = "") -> list[str]:
 
 
 _INFINITIES = frozenset((math.inf, -math.inf))
+_ENU_TO_NED_JSON = orjson.dumps(_ENU_TO_NED)[1:-1]
+_TF_JSON = (b'{"transforms":[{"timestamp":%b,%b},{"timestamp":%b,"parent_frame_id":"ned",'
+            b'"child_frame_id":"base_link","translation":%b,"rotation":%b}]}')
+_MAVLINK_JSON = (b'%b%d,"version":%d,"seq":%d,"sysid":%d,"compid":%d,"msgid":%d,"msgname":"%b","len":%d,'
+                 b'"frame":"%b"}')
 
 
 def _all_finite(values: list[float]) -> bool:
@@ -165,8 +170,13 @@ def _infinite_paths(obj: Any, prefix: str = "") -> list[str]:
 
 def _groups(forces: Any) -> dict[str, Sequence[float]]:
     """The seven (6,) wrenches of a ForceGroups (attributes) or a mapping."""
-    get = forces.__getitem__ if isinstance(forces, Mapping) else lambda g: getattr(forces, g)
-    return {g: np.asarray(get(g), dtype=float).reshape(6).tolist() for g in S.FORCE_GROUPS}
+    get = forces.__getitem__ if isinstance(forces, Mapping) else forces.__getattribute__
+    out = {}
+    for g in S.FORCE_GROUPS:
+        v = get(g)
+        out[g] = (v.tolist() if type(v) is np.ndarray and v.dtype == np.float64 and v.shape == (6,)
+                  else np.asarray(v, dtype=float).reshape(6).tolist())
+    return out
 
 
 _MESSAGE_HEADER = struct.Struct("<BQHIQQ")  # opcode, record length, channel, sequence, log_time, publish_time
@@ -415,11 +425,11 @@ class RunLog:
         p, q = msg["pos_ned_m"], msg["quat_nb"]
         stamp = S.foxglove_time(ns)
         rotation = {"x": q["x"], "y": q["y"], "z": q["z"], "w": q["w"]}
-        self._write("/tf", ns, {"transforms": [
-            {"timestamp": stamp, **_ENU_TO_NED},
-            {"timestamp": stamp, "parent_frame_id": "ned", "child_frame_id": "base_link",
-             "translation": dict(p), "rotation": rotation},
-        ]}, step)
+        # orjson's bytes for {"transforms": [{"timestamp", **_ENU_TO_NED}, {"timestamp", "parent_frame_id":
+        # "ned", "child_frame_id": "base_link", "translation", "rotation"}]}, the static part pre-serialised
+        stamp_json = orjson.dumps(stamp)
+        self._write_bytes("/tf", ns, _TF_JSON % (stamp_json, _ENU_TO_NED_JSON, stamp_json, orjson.dumps(p),
+                                                 orjson.dumps(rotation)), step)
         second = ns // NS_PER_S
         if second == self._last_second:
             return
@@ -448,11 +458,11 @@ class RunLog:
     def log_forces(self, step: int, t_s: float, forces: Any) -> None:
         """The seven force groups (body FRD wrenches) of step k."""
         msg: dict[str, Any] = {"step": int(step), "t_s": float(t_s)}
-        ok = True
+        every: list[float] = []
         for g, values in _groups(forces).items():
-            msg[g] = _vec(S.WRENCH, values)
-            ok = ok and _all_finite(values)
-        if not ok:
+            msg[g] = dict(zip(S.WRENCH, values))
+            every += values
+        if not _all_finite(every):
             bad = _nonfinite_paths(msg)
             self._error(t_s, f"non-finite /sim/forces at step {step} not logged: {', '.join(bad)}")
             return
@@ -522,15 +532,19 @@ class RunLog:
             raise ValueError(f"direction must be 'tx' or 'rx', got {direction!r}")
         if not link or not link.isidentifier():
             raise ValueError(f"link must be a simple name such as 'hil' or 'gcs', got {link!r}")
+        if self._closed:
+            raise RuntimeError(f"{self.path}: log already closed")
         topic = f"/mavlink/{link}/{direction}"
         ns = sim_time_ns(t_s)
+        # The JSON orjson would write for {"t_s", "link", "direction", "index", "version", "seq",
+        # "sysid", "compid", "msgid", "msgname", "len", "frame"}, formatted directly (none of the
+        # strings needs escaping: identifiers, MAVLink names, base64); a test checks the bytes.
+        head = b'{"t_s":%b,"link":"%b","direction":"%b","index":' % (orjson.dumps(float(t_s)), link.encode(),
+                                                                       direction.encode())
         for index, f in enumerate(split_frames(bytes(datagram))):
-            self._write(topic, ns, {
-                "t_s": float(t_s), "link": link, "direction": direction, "index": index,
-                "version": f.version, "seq": f.seq, "sysid": f.sysid, "compid": f.compid,
-                "msgid": f.msgid, "msgname": msg_name(f.msgid), "len": f.payload_len,
-                "frame": base64.b64encode(f.data).decode("ascii"),
-            })
+            self._write_bytes(topic, ns, _MAVLINK_JSON % (
+                head, index, f.version, f.seq, f.sysid, f.compid, f.msgid, msg_name(f.msgid).encode(),
+                f.payload_len, base64.b64encode(f.data)))
 
     def log_event(self, t_s: float, level: str, text: str) -> None:
         """A foxglove.Log line on /log (level: debug, info, warning, error, fatal)."""
