@@ -247,34 +247,46 @@ def analyse(trace: MissionTrace, checks: Mapping[str, float], completed: bool) -
     return MissionReport(legs, results, est)
 
 
-def trace_from_log(path: str | Path) -> MissionTrace:
-    """Join ``/sim/state`` (truth) and ``/autopilot/status`` on the step index."""
-    from sitl.log.reader import by_topic, read_messages
+_STATE_FIELDS = (("t_s", None), ("depth_m", None), ("euler_rad", "roll"), ("euler_rad", "pitch"), ("euler_rad", "yaw"))
+_STATUS_FIELDS = ("target_depth_m", "target_heading_rad", "target_rpm", "mission_item", "mission_complete",
+                  "est_depth_m", "est_roll_rad", "est_yaw_rad")
 
-    msgs, _ = read_messages(path, ["/sim/state", "/autopilot/status"])
-    topics = by_topic(msgs)
-    states = {m.data["step"]: m.data for m in topics.get("/sim/state", [])}
-    status = {m.data["step"]: m.data for m in topics.get("/autopilot/status", [])}
+
+def trace_from_log(path: str | Path) -> MissionTrace:
+    """Join ``/sim/state`` (truth) and ``/autopilot/status`` on the step index.
+
+    Streams the file and keeps only the floats it needs (a 24 h run has ~1.7 M such messages)."""
+    import orjson
+
+    from sitl.log.reader import scan
+
+    states: dict[int, tuple[float, ...]] = {}
+    status: dict[int, tuple[float, ...]] = {}
+
+    def num(v: object) -> float:
+        return math.nan if v is None else float(v)  # type: ignore[arg-type]
+
+    def on_message(schema: object, channel: object, message: object) -> None:
+        topic = channel.topic  # type: ignore[attr-defined]
+        if topic == "/sim/state":
+            d = orjson.loads(message.data)  # type: ignore[attr-defined]
+            states[d["step"]] = tuple(num(d[k] if sub is None else d[k][sub]) for k, sub in _STATE_FIELDS)
+        elif topic == "/autopilot/status":
+            d = orjson.loads(message.data)  # type: ignore[attr-defined]
+            if "mission_complete" not in d:  # logs written before slot 48 had its name
+                d["mission_complete"] = d.get("reserved_48")
+            status[d["step"]] = tuple(num(d[k]) for k in _STATUS_FIELDS)
+
+    scan(path, on_message)
     steps = sorted(set(states) & set(status))
     if not steps:
         raise ValueError(f"{path}: no autopilot status in the log (was the autopilot running?)")
-
-    def col(src: dict, key: str, sub: str | None = None) -> np.ndarray:
-        out = np.empty(len(steps))
-        for i, k in enumerate(steps):
-            v = src[k][key] if sub is None else src[k][key][sub]
-            out[i] = math.nan if v is None else float(v)
-        return out
-
+    S = np.array([states[k] for k in steps])
+    A = np.array([status[k] for k in steps])
     return MissionTrace(
-        t_s=col(states, "t_s"), depth_m=col(states, "depth_m"),
-        roll_rad=col(states, "euler_rad", "roll"), pitch_rad=col(states, "euler_rad", "pitch"),
-        yaw_rad=col(states, "euler_rad", "yaw"),
-        target_depth_m=col(status, "target_depth_m"), target_heading_rad=col(status, "target_heading_rad"),
-        target_rpm=col(status, "target_rpm"), leg=col(status, "mission_item"),
-        complete=col(status, "reserved_48") if "reserved_48" in status[steps[0]] else col(status, "mission_complete"),
-        est_depth_m=col(status, "est_depth_m"), est_roll_rad=col(status, "est_roll_rad"),
-        est_yaw_rad=col(status, "est_yaw_rad"),
+        t_s=S[:, 0], depth_m=S[:, 1], roll_rad=S[:, 2], pitch_rad=S[:, 3], yaw_rad=S[:, 4],
+        target_depth_m=A[:, 0], target_heading_rad=A[:, 1], target_rpm=A[:, 2], leg=A[:, 3], complete=A[:, 4],
+        est_depth_m=A[:, 5], est_roll_rad=A[:, 6], est_yaw_rad=A[:, 7],
     )
 
 
