@@ -58,6 +58,8 @@ class Truth:
 
 def _clamp_int(v: float, lo: int, hi: int) -> int:
     """Round and saturate into an integer field; NaN → 0 (the runner stops on non-finite state)."""
+    if lo <= v <= hi:  # the usual case (False for NaN)
+        return int(round(v))
     if v != v:
         return 0
     return int(min(hi, max(lo, round(v)))) if math.isfinite(v) else (hi if v > 0 else lo)
@@ -73,6 +75,10 @@ def _u16(v: float, cap: int = 65534) -> int:
 
 def _i32(v: float) -> int:
     return _clamp_int(v, -(2**31), 2**31 - 1)
+
+
+def _floats(a: Any) -> list[float]:
+    return np.asarray(a, dtype=float).reshape(-1).tolist()
 
 
 def _f(v: Any) -> float:
@@ -109,11 +115,12 @@ def _pack(mav: mavlink2.MAVLink, cls: type, *args: Any) -> bytes:
     if len(args) < len(defaults):
         args = args + defaults[len(args):]
     values: list[Any] = []
+    append, extend = values.append, values.extend
     for i, n in order:
         if n:
-            values.extend(args[i])
+            extend(args[i])
         else:
-            values.append(args[i])
+            append(args[i])
     payload = cls.unpacker.pack(*values)  # type: ignore[attr-defined]
     plen = len(payload.rstrip(b"\x00")) or 1  # MAVLink 2 drops trailing zero bytes, keeps at least one
     msgid = cls.id  # type: ignore[attr-defined]
@@ -132,11 +139,11 @@ def encode_step(frame: SensorFrame, truth: Truth, mav: mavlink2.MAVLink, *, hear
     if heartbeat:
         parts.append(_pack(mav, mavlink2.MAVLink_heartbeat_message, mavlink2.MAV_TYPE_GENERIC,
                            mavlink2.MAV_AUTOPILOT_INVALID, 0, 0, mavlink2.MAV_STATE_ACTIVE))
-    sf = truth.specific_force_body_m_s2 / G0_M_S2 * 1000.0
-    v = truth.vel_ned_m_s * 100.0
+    sf = [a / G0_M_S2 * 1000.0 for a in np.asarray(truth.specific_force_body_m_s2, dtype=float).tolist()]
+    v = [a * 100.0 for a in np.asarray(truth.vel_ned_m_s, dtype=float).tolist()]
     spd = truth.speed_through_water_m_s * 100.0
     parts.append(_pack(mav, mavlink2.MAVLink_hil_state_quaternion_message,
-        t_us, [_f(a) for a in truth.q_nb], *(_f(a) for a in truth.omega_body_rad_s),
+        t_us, _floats(truth.q_nb), *_floats(truth.omega_body_rad_s),
         _i32(truth.lat_deg * 1e7), _i32(truth.lon_deg * 1e7), _i32(truth.alt_m * 1000.0),
         _i16(v[0]), _i16(v[1]), _i16(v[2]), _u16(spd), _u16(spd),
         _i16(sf[0]), _i16(sf[1]), _i16(sf[2])))
@@ -167,8 +174,8 @@ def encode_step(frame: SensorFrame, truth: Truth, mav: mavlink2.MAVLink, *, hear
             t_us // 1000, _u16(a.min_m * 100.0), _u16(a.max_m * 100.0), _u16(a.distance_m * 100.0),
             mavlink2.MAV_DISTANCE_SENSOR_ULTRASOUND, 0, mavlink2.MAV_SENSOR_ROTATION_PITCH_270, cov))
     parts.append(_pack(mav, mavlink2.MAVLink_hil_sensor_message,
-        t_us, *(_f(x) for x in frame.accel_m_s2), *(_f(x) for x in frame.gyro_rad_s),
-        *(_f(x) for x in frame.mag_gauss), _f(frame.abs_pressure_hpa), 0.0, _f(frame.pressure_alt_m),
+        t_us, *_floats(frame.accel_m_s2), *_floats(frame.gyro_rad_s),
+        *_floats(frame.mag_gauss), _f(frame.abs_pressure_hpa), 0.0, _f(frame.pressure_alt_m),
         _f(frame.temperature_c), int(frame.fields_updated), 0))
     return b"".join(parts)
 
