@@ -35,6 +35,7 @@ from typing import Any
 
 from sitl import clock
 from sitl.mission_report import MissionReport, analyse, format_report, merge_checks, trace_from_log
+from sitl.faults import fault_outcome, parse_faults
 from sitl.params import load_vehicle
 from sitl.sensors import sensor_params_from_mapping
 
@@ -55,6 +56,8 @@ class RunOutcome:
     sim_time_s: float
     wall_time_s: float
     report: MissionReport | None
+    faults: tuple[str, ...] = ()     # sitl.faults.fault_outcome lines (only for a run with --fault)
+    surfaced_for_depth_loss: bool = False
 
     @property
     def passed(self) -> bool:
@@ -68,7 +71,9 @@ class RunOutcome:
         """The report as ``auv-sitl run`` prints it (for assertion messages)."""
         head = (f"{self.status}: {self.reason}\n{self.sim_time_s:.1f} s simulated in {self.wall_time_s:.1f} s wall"
                 f" (×{self.real_time_factor:.1f}); log {self.log_path}")
-        return head + ("\n" + format_report(self.report) if self.report is not None else "")
+        faults = "".join(f"\n  {line}" for line in self.faults)
+        return head + (f"\nfaults:{faults}" if faults else "") + (
+            "\n" + format_report(self.report) if self.report is not None else "")
 
 
 def free_udp_port(host: str = "127.0.0.1") -> int:
@@ -119,6 +124,8 @@ def _sim_command(a: argparse.Namespace, hil: str, duration_s: float, log_path: P
             cmd += [f"--{flag.replace('_', '-')}", v]
     if a.seafloor_m is not None:
         cmd += ["--seafloor-m", repr(a.seafloor_m)]
+    for f in a.fault:
+        cmd += ["--fault", f]
     return cmd
 
 
@@ -176,6 +183,7 @@ def run_mission(a: argparse.Namespace) -> RunOutcome:
     kind, file_duration, file_checks = load_mission(a.mission, params.propeller.max_rpm, fin_max_deg)
     checks = merge_checks(file_checks, parse_key_values(a.check, "--check"))
     parse_key_values(a.param, "--param")  # syntax only; the autopilot validates names and ranges
+    parse_faults(a.fault).check_vehicle([math.degrees(f.max_deflection_rad) for f in params.fins])
     duration = a.duration if a.duration is not None else file_duration
     if duration is None:
         duration = a.max_duration
@@ -271,7 +279,9 @@ def run_mission(a: argparse.Namespace) -> RunOutcome:
     if a.verbose:
         for line in ap_lines:
             print(f"autopilot | {line.rstrip()}", file=sys.stderr)
-    return RunOutcome(code, status, reason, log_path, sim_time, wall, report)
+    fo = fault_outcome(log_path) if a.fault else None
+    return RunOutcome(code, status, reason, log_path, sim_time, wall, report,
+                      fo.lines if fo else (), fo.surfaced_for_depth_loss if fo else False)
 
 
 def report_time(log_path: Path, report: MissionReport, fallback: float) -> float:
@@ -306,6 +316,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--current-ned", help="uniform current N,E,D in m/s")
     p.add_argument("--seafloor-m", type=float, help="seafloor depth, m")
     p.add_argument("--origin", help="geodetic origin LAT,LON in deg")
+    p.add_argument("--fault", action="append", default=[], metavar="SPEC",
+                   help="inject an actuator or sensor fault in the simulator (repeatable; docs/faults.md), "
+                        "e.g. fin_stuck:port_elevator=5@120, prop_lost@200, dropout:pressure@100-160")
     p.add_argument("--log", help="MCAP log path (default logs/<UTC>_<mission>_<vehicle>.mcap)")
     p.add_argument("--summary-json", help="also write the outcome as JSON to this path")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -328,6 +341,9 @@ def outcome_dict(o: RunOutcome) -> dict[str, Any]:
         d["legs"] = [vars(g) | {"length_s": g.length_s} for g in o.report.legs]
         d["checks"] = [vars(c) for c in o.report.checks]
         d["estimator"] = o.report.estimator
+    if o.faults:
+        d["faults"] = list(o.faults)
+        d["surfaced_for_depth_loss"] = o.surfaced_for_depth_loss
     return d
 
 
@@ -338,6 +354,12 @@ def run(a: argparse.Namespace) -> int:
           f"{', truth estimate' if a.truth else ''})")
     print(f"result:  {o.status}{': ' + o.reason if o.reason else ''}")
     print(f"time:    {o.sim_time_s:.1f} s simulated in {o.wall_time_s:.1f} s wall (×{o.real_time_factor:.1f} real time)")
+    if o.faults:
+        print("faults:")
+        for line in o.faults:
+            print(f"  {line}")
+        if o.surfaced_for_depth_loss:
+            print("  the autopilot lost depth, aborted the mission and surfaced")
     if o.report is not None:
         print(format_report(o.report))
     print(f"log:     {o.log_path}")

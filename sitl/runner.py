@@ -20,6 +20,7 @@ from sitl import state as st
 from sitl.hil import codec
 from sitl.hil.ap_status import decode_ap_status, mission_complete
 from sitl.hil.transport import UdpTransport
+from sitl.faults import FaultSchedule, apply_actuator_faults, apply_sensor_faults, fault_rng
 from sitl.sensors import SensorParams, SensorRngs, initial_sensor_state, is_due, sample_sensors
 
 
@@ -154,9 +155,10 @@ class NullLog:
 
 
 def run_metadata(params: Any, env: Any, sensor_params: SensorParams, config: RunConfig, x0: np.ndarray,
-                 hil_address: str) -> dict[str, str]:
+                 hil_address: str, faults: FaultSchedule | None = None) -> dict[str, str]:
     """The `sitl.run` metadata record: everything `resim` needs to rebuild the run (values are JSON)."""
-    return {
+    extra = {"faults": json.dumps(faults.to_json_list())} if faults else {}
+    return extra | {
         "vehicle": str(params.name),
         "vehicle_source": str(params.source),
         "dt_s": json.dumps(config.dt_s),
@@ -196,8 +198,10 @@ class SitlRunner:
     def __init__(self, params: Any, env: Any, sensor_params: SensorParams, config: RunConfig,
                  transport: UdpTransport, log: RunLogLike | None = None, *, x0: np.ndarray | None = None,
                  stop: Callable[[], bool] = lambda: False, warn: Callable[[str], None] | None = None,
-                 now_fn: clock.NowFn = clock.monotonic, sleep_fn: clock.SleepFn = clock.sleep) -> None:
+                 now_fn: clock.NowFn = clock.monotonic, sleep_fn: clock.SleepFn = clock.sleep,
+                 faults: FaultSchedule | None = None) -> None:
         self.params = params
+        self.faults = faults if faults else None  # docs/faults.md; None = the fault-free hot path
         self.env = env
         self.sp = sensor_params
         self.cfg = config
@@ -372,7 +376,11 @@ class SitlRunner:
         rngs = SensorRngs.spawn(np.random.default_rng(cfg.seed))
         sensor_state = initial_sensor_state(self.sp, rngs)
         x = self.x0.copy()
-        applied = np.zeros(st.NU_INPUT)
+        applied = act = np.zeros(st.NU_INPUT)  # act: actuator state; applied: what acts (faults)
+        faults = self.faults
+        fault_events = faults.transitions() if faults else []
+        frng = fault_rng(cfg.seed) if faults else None
+        hpa_to_m = 100.0 / (env.rho_kg_m3 * g_m_s2)
         latest: codec.Reply | None = None
         pacer = clock.Pacer(cfg.speed, self.now_fn, self.sleep_fn) if cfg.mode is Mode.REALTIME else None
         k = 0
@@ -402,6 +410,10 @@ class SitlRunner:
                     raise _Stop(ExitStatus.NON_FINITE_STATE, f"non-finite accelerations at step {k} "
                                                             f"(t={t:.3f} s)")
                 frame, sensor_state = sample_sensors(k, t, h, x, f_body, env, self.sp, sensor_state, rngs)
+                if faults is not None:
+                    while fault_events and fault_events[0][0] <= t_us:
+                        self.log.log_event(t, "warning", fault_events.pop(0)[1])
+                    frame = apply_sensor_faults(frame, t_us, faults, frng, hpa_to_m)
                 lat, lon, alt = env.ned_to_geodetic(xs)
                 vel_ned = np.array(x_dot_now[0:3])  # R_nb v_body
                 if current_zero:
@@ -423,7 +435,9 @@ class SitlRunner:
                 # 3. controls → commanded → applied actuators (rate limits, lags)
                 norm, controls, mode, flags = self._normalized(reply)
                 commanded = actuators.commanded_from_normalized(norm, params)
-                applied = actuators.actuator_step(applied, commanded, h, params)
+                applied = act = actuators.actuator_step(act, commanded, h, params)
+                if faults is not None:
+                    act, applied = apply_actuator_faults(act, t_us, faults)
                 # the step's first RK4 stage is exactly evaluate(t, x, applied): logged below
                 x_next, ev = dynamics.step_with_evaluation(t, x, applied, h, params, env)
                 if not (_finite(ev.x_dot) and _finite(ev.forces.total)):

@@ -19,6 +19,7 @@ import numpy as np
 from sitl import clock
 from sitl import state as st
 from sitl.environment import CurrentProfile, Environment
+from sitl.faults import parse_faults
 from sitl.hil.transport import DEFAULT_HOST, DEFAULT_PORT, UdpTransport, parse_hil_address
 from sitl.runner import EXIT_USAGE, Mode, RunConfig, RunResult, SitlRunner, run_metadata
 from sitl.sensors import sensor_params_from_mapping
@@ -111,6 +112,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="lockstep: resends before AUTOPILOT_LOST (default 10)")
     p.add_argument("--link-timeout", type=float, default=5.0, metavar="S",
                    help="real time: AUTOPILOT_LOST after S wall seconds without a valid datagram (default 5)")
+    p.add_argument("--fault", action="append", default=[], metavar="SPEC",
+                   help="inject a fault (repeatable; docs/faults.md), e.g. fin_stuck:port_elevator=5@120-300, "
+                        "prop_lost@200, dropout:pressure@100-160, bias:gyro.z=0.01@100, noise:pressure=2@100-130")
     p.add_argument("--allow-seafloor-contact", action="store_true",
                    help="keep running when the hull touches the seafloor (default: stop)")
     p.add_argument("--quiet", action="store_true", help="no summary on stdout")
@@ -233,6 +237,8 @@ def run(args: argparse.Namespace) -> int:
                            connect_timeout_s=args.connect_timeout, reply_timeout_s=args.reply_timeout,
                            max_retries=args.max_retries, link_timeout_s=args.link_timeout,
                            stop_on_seafloor=not args.allow_seafloor_contact)
+        faults = parse_faults(getattr(args, "fault", []))
+        faults.check_vehicle([math.degrees(f.max_deflection_rad) for f in params.fins])
     except (ValueError, OSError) as exc:  # VehicleFileError, SensorConfigError, EnvironmentError_, ...
         return fail(str(exc).splitlines()[0] if str(exc) else type(exc).__name__)
 
@@ -242,7 +248,8 @@ def run(args: argparse.Namespace) -> int:
     except ValueError as exc:
         return fail(str(exc))
     try:
-        metadata = {"sitl.run": run_metadata(params, env, sensor_params, config, x0, f"udp:{host}:{port}")}
+        metadata = {"sitl.run": run_metadata(params, env, sensor_params, config, x0, f"udp:{host}:{port}",
+                                             faults=faults)}
         attachments = [(Path(str(params.source)).name if str(params.source).endswith(".toml")
                         else f"{params.name}.toml", "application/toml", params.source_text.encode("utf-8"))]
         try:
@@ -257,6 +264,8 @@ def run(args: argparse.Namespace) -> int:
                 mode = "lockstep" if config.mode is Mode.LOCKSTEP else f"real time ×{config.speed:g}"
                 print(f"{PROG}: {params.name}, dt {config.dt_s:g} s, {mode}, listening on udp:{host}:{port}, "
                       f"log {log_path}", flush=True)
+                if faults:
+                    print(f"{PROG}: faults: {', '.join(faults.specs)}", flush=True)
             stop = stop_flag.is_set
             runner_box: list[SitlRunner] = []
             if args.progress:
@@ -268,7 +277,8 @@ def run(args: argparse.Namespace) -> int:
                         next_report[0] = now + 0.5
                         print(f"progress {runner_box[0].sim_time_s:.1f}", flush=True)
                     return stop_flag.is_set()
-            runner = SitlRunner(params, env, sensor_params, config, transport, log, x0=x0, stop=stop)
+            runner = SitlRunner(params, env, sensor_params, config, transport, log, x0=x0, stop=stop,
+                                faults=faults)
             runner_box.append(runner)
             result = runner.run()
         finally:
