@@ -21,14 +21,17 @@ from autopilot.controllers import (
     DEG, ClosedLoopController, ControllerConfig, Measurement, Targets, neutral_output,
     open_loop_output,
 )
-from autopilot.estimator import Estimate, Estimator, EstimatorConfig, SensorFrame
+from autopilot.estimator import (
+    SENSOR_ABS_PRESSURE, SENSOR_ACCEL, SENSOR_ALTIMETER, SENSOR_DVL, SENSOR_GYRO, SENSOR_MAG, Estimate,
+    Estimator, EstimatorConfig, SensorFrame,
+)
 from autopilot.events import ClosedLoopEvent, EventMission
 from autopilot.gcs.interface import (
     MAV_STATE_ACTIVE, MAV_STATE_BOOT, MAV_STATE_STANDBY, MISSION_STATE_ACTIVE, MISSION_STATE_COMPLETE,
     MISSION_STATE_NO_MISSION, MISSION_STATE_NOT_STARTED, MISSION_STATE_PAUSED, PID_AXIS_POS_DOWN,
     PID_AXIS_ROLL, PID_AXIS_YAW, SENSOR_ATTITUDE_STABILIZATION, SENSOR_MOTOR_OUTPUTS,
     SENSOR_XY_POSITION_CONTROL, SENSOR_YAW_POSITION, SENSOR_Z_ALTITUDE_CONTROL, SEVERITY_CRITICAL,
-    SEVERITY_INFO, PidTerms, StatusText, VehicleSnapshot,
+    SEVERITY_INFO, SEVERITY_WARNING, PidTerms, StatusText, VehicleSnapshot,
 )
 from autopilot.gcs.mission_exec import NavConfig, WaypointMission
 from autopilot.gcs.waypoints import MissionItem, MissionItemError, validate_mission
@@ -54,6 +57,15 @@ EXIT_SIGINT = 130
 _REPLY_CACHE = 8
 _CONTROL_TOLERANCE_US = 500
 _TEXT_HISTORY = 16
+# sensors watched for loss (docs/faults.md): bit, name, what the autopilot does without it
+_WATCHED_SENSORS = (
+    (SENSOR_ABS_PRESSURE, "pressure sensor", "depth held at its last value; surfacing after DEPTH_LOSS_S"),
+    (SENSOR_MAG, "magnetometer", "heading from the gyro alone"),
+    (SENSOR_GYRO, "gyro", "attitude not propagated"),
+    (SENSOR_ACCEL, "accelerometer", "tilt from the gyro alone"),
+    (SENSOR_DVL, "DVL", "velocity from the rpm model (dead reckoning)"),
+    (SENSOR_ALTIMETER, "altimeter", "no height above the seafloor"),
+)
 _CONTROL_SENSORS = (SENSOR_ATTITUDE_STABILIZATION | SENSOR_YAW_POSITION | SENSOR_Z_ALTITUDE_CONTROL
                     | SENSOR_XY_POSITION_CONTROL | SENSOR_MOTOR_OUTPUTS)
 
@@ -116,6 +128,9 @@ class Vehicle:
         self._rpm_cmd = 0.0
         self.bad_datagrams = 0
         self.stale_datagrams = 0
+        self._healthy_bits = 0
+        self._lost_bits = 0
+        self.depth_abort = False  # the mission was aborted for a lost depth sensor
 
     # ------------------------------------------------------------ configuration
 
@@ -193,6 +208,7 @@ class Vehicle:
                 self.mode = MODE_AUTO
                 name = self._event_mission.path if self._event_mission else f"{len(self._items)} items"
                 self._say(f"armed at t={t_us * 1e-6:.3f} s, mission {name}")
+        self._watch_sensors(t_us)
 
         period_us = self._control_period_us()
         control_step = (self._last_ctrl_usec is None
@@ -262,7 +278,9 @@ class Vehicle:
             self._closed_loop(Targets(est.depth_m, self._hold_heading_rad, 0.0), dt_s)
         elif self.mode == MODE_SURFACE:
             nav = self._nav_config
-            if est.depth_m < nav.surface_done_m:
+            if self.depth_abort:
+                self._neutral()  # no depth: thrust off, fins at trim, the positive buoyancy lifts it
+            elif est.depth_m < nav.surface_done_m:
                 self._neutral()
             else:
                 self._closed_loop(Targets(0.0, self._hold_heading_rad, nav.surface_rpm), dt_s)
@@ -331,6 +349,34 @@ class Vehicle:
             return
         self._closed_loop(Targets(cmd.depth_m, cmd.heading_rad, cmd.rpm), dt_s)
         self._target_ne = cmd.target_ne
+
+    def _watch_sensors(self, t_us: int) -> None:
+        """STATUSTEXT once when a sensor stops (and when it is back); abort on a lost depth."""
+        e = self.estimate
+        assert e is not None
+        t_s = t_us * 1e-6
+        for bit, name, effect in _WATCHED_SENSORS:
+            if not e.present & bit:
+                continue
+            if self._healthy_bits & bit and not e.health & bit:
+                self._lost_bits |= bit
+                self._say(f"{name} lost at t={t_s:.1f} s: {effect}", SEVERITY_WARNING)
+            elif e.health & bit and self._lost_bits & bit:
+                self._lost_bits &= ~bit
+                self._say(f"{name} restored at t={t_s:.1f} s")
+        self._healthy_bits = e.health
+        if e.health & SENSOR_ABS_PRESSURE:
+            self.depth_abort = False
+            return
+        limit = self.params.get("DEPTH_LOSS_S")
+        if (self.armed and not self.depth_abort and limit > 0.0 and not self._est_config.truth
+                and e.present & SENSOR_ABS_PRESSURE and e.depth_age_s > limit):
+            self.depth_abort = True
+            self.mode = MODE_SURFACE
+            self.controller.reset()
+            self._capture_hold()
+            self._say(f"depth lost for {e.depth_age_s:.1f} s (DEPTH_LOSS_S {limit:g} s) at t={t_s:.1f} s: "
+                      f"mission aborted, mode SURFACE, thrust off", SEVERITY_CRITICAL)
 
     def _capture_hold(self) -> None:
         if self.estimate is not None:

@@ -48,6 +48,9 @@ BIAS_LEARN_MAX_ERROR = 0.05  # rad: learn gyro bias only once the filter has con
 GYRO_BIAS_MAX_RAD_S = 0.02
 BIAS_LEARN_MIN_WEIGHT = 0.9  # learn gyro bias only from a trusted accelerometer
 DVL_ACCEL_TAU_S = 0.2  # low-pass of the DVL velocity derivative (v̇ for the accelerometer)
+# sensors whose health is their age (docs/faults.md); DVL and GPS have their own timeouts above
+_TIMED_SENSORS = (SENSOR_GYRO, SENSOR_ACCEL, SENSOR_MAG, SENSOR_ABS_PRESSURE, SENSOR_ALTIMETER)
+_TIMED_MASK = SENSOR_GYRO | SENSOR_ACCEL | SENSOR_MAG | SENSOR_ABS_PRESSURE | SENSOR_ALTIMETER
 
 
 @dataclass(frozen=True)
@@ -122,6 +125,7 @@ class EstimatorConfig:
     speed_per_rpm: float = 2.0 / 880.0
     truth: bool = False
     origin: tuple[float, float] | None = None
+    sensor_loss_s: float = 1.0  # a HIL_SENSOR group not updated for longer is unhealthy
 
     def __post_init__(self) -> None:
         if self.water_density_kg_m3 <= 0.0 or self.gravity_m_s2 <= 0.0:
@@ -147,7 +151,7 @@ class EstimatorConfig:
             accel_rate_ref_rad_s=math.radians(p.get("AHRS_RATE_REF")),
             mag_declination_rad=math.radians(p.get("MAG_DECL_DEG")),
             dvl_timeout_s=p.get("DVL_TIMEOUT_S"), speed_per_rpm=p.get("SPD_PER_RPM"),
-            truth=p.get("EST_TRUTH") >= 0.5, origin=origin,
+            truth=p.get("EST_TRUTH") >= 0.5, origin=origin, sensor_loss_s=p.get("SENS_LOSS_S"),
         )
 
 
@@ -173,8 +177,9 @@ class Estimate:
     origin: tuple[float, float] | None
     altitude_m: float | None
     velocity_source: str
-    present: int
-    health: int
+    present: int        # MAV_SYS_STATUS_SENSOR bits of every sensor seen since the start
+    health: int         # the bits of those still arriving (docs/faults.md)
+    depth_age_s: float = 0.0  # time since the last pressure reading, s (inf: none yet)
 
     @property
     def time_s(self) -> float:
@@ -342,6 +347,8 @@ class Estimator:
         self._dvl_accel = np.zeros(3)
         self._gps_usec: int | None = None
         self._altitude: float | None = None
+        self._seen_usec: dict[int, int] = {}
+        self._ever = 0
         self.estimate: Estimate | None = None
 
     def update(self, frame: SensorFrame, gps: GpsFix | None = None,
@@ -442,7 +449,8 @@ class Estimator:
         lat = lon = None
         if self.origin is not None:
             lat, lon = ne_to_geodetic(pos[0], pos[1], self.origin)
-        health = present | SENSOR_AHRS
+        present, health = self._sensor_health(frame.time_usec, present)
+        seen_p = self._seen_usec.get(SENSOR_ABS_PRESSURE)
         self.estimate = Estimate(
             time_usec=frame.time_usec,
             q_nb=tuple(float(x) for x in q),  # type: ignore[arg-type]
@@ -454,9 +462,24 @@ class Estimator:
             pos_ned_m=pos, depth_m=depth, depth_rate_m_s=depth_rate,
             speed_m_s=float(np.linalg.norm(v_body)),
             lat_deg=lat, lon_deg=lon, origin=self.origin, altitude_m=self._altitude,
-            velocity_source=source, present=present | SENSOR_AHRS, health=health,
+            velocity_source=source, present=present, health=health,
+            depth_age_s=math.inf if seen_p is None else (frame.time_usec - seen_p) * 1e-6,
         )
         return self.estimate
+
+    def _sensor_health(self, t_us: int, updated: int) -> tuple[int, int]:
+        """(present, health) bits: present = ever seen; healthy = updated within its timeout
+        (``sensor_loss_s``; the altimeter ``dvl_timeout_s``; DVL and GPS arrive already timed)."""
+        for bit in _TIMED_SENSORS:
+            if updated & bit:
+                self._seen_usec[bit] = t_us
+        fresh = updated & ~_TIMED_MASK
+        for bit, seen in self._seen_usec.items():
+            limit = self.config.dvl_timeout_s if bit == SENSOR_ALTIMETER else self.config.sensor_loss_s
+            if (t_us - seen) * 1e-6 <= limit:
+                fresh |= bit
+        self._ever |= updated
+        return self._ever | SENSOR_AHRS, fresh | SENSOR_AHRS
 
     def _fold_dvl_accel(self, dvl: DvlVelocity) -> None:
         """Low-passed finite difference of consecutive DVL samples (body frame, m/s²)."""

@@ -186,4 +186,7 @@ DEFAULT_SPECS: tuple[ParamSpec, ...] = (
     _S("DRATE_TAU_S", 1.0, 0.0, 60.0, "s", "depth-rate low-pass time constant"),
     _S("DVL_TIMEOUT_S", 2.0, 0.0, 3600.0, "s", "DVL older than this: speed-from-rpm model"),
     _S("LINK_TIMEOUT_S", 5.0, 0.1, 3600.0, "s", "wall time without frames => link lost, exit"),
+    # sensor faults (docs/faults.md)
+    _S("SENS_LOSS_S", 1.0, 0.01, 3600.0, "s", "sensor not updated this long => unhealthy"),
+    _S("DEPTH_LOSS_S", 5.0, 0.0, 3600.0, "s", "no pressure this long => abort, surface (0 off)"),
 )
