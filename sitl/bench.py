@@ -9,6 +9,7 @@ CPU time of this process, so a busy shared machine changes them less than wall t
 from __future__ import annotations
 
 import argparse
+import os
 import platform
 import time
 
@@ -77,23 +78,52 @@ def physics_figures(vehicle: str = "etv", h: float = 0.1, min_time_s: float = 1.
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
-    p = sub.add_parser("bench", help="print performance figures (physics steps/s, real-time factor)",
+    p = sub.add_parser("bench", help="print every performance figure (physics, lockstep loop, logging, memory)",
                        description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--vehicle", default="etv")
     p.add_argument("--dt", type=float, default=0.1)
-    p.add_argument("--time", type=float, default=1.0, help="seconds of measurement per figure (default 1)")
+    p.add_argument("--time", type=float, default=1.0, help="seconds of measurement per physics figure (default 1)")
+    p.add_argument("--steps", type=int, default=2000, help="lockstep and log benchmark length in steps (default 2000)")
+    p.add_argument("--physics-only", action="store_true", help="only the physics figures")
     p.set_defaults(func=run)
     return p
 
 
 def run(args: argparse.Namespace) -> int:
-    if not (args.dt > 0 and args.time > 0):
-        raise ValueError("--dt and --time must be > 0")
+    import resource
+    import tempfile
+    from pathlib import Path
+
+    if not (args.dt > 0 and args.time > 0 and args.steps >= 10):
+        raise ValueError("--dt and --time must be > 0 and --steps >= 10")
     f = physics_figures(args.vehicle, args.dt, args.time)
-    print(f"machine: {platform.machine()} {platform.processor() or ''} python {platform.python_version()} numpy {np.__version__}")
+    print(f"machine: {platform.machine()} {platform.processor() or ''}, {os.cpu_count()} cores, load "
+          f"{os.getloadavg()[0]:.1f}; python {platform.python_version()}, numpy {np.__version__}")
     print(f"physics ({args.vehicle}, h = {args.dt:g} s, RK4; CPU time of this process):")
     print(f"  RK4 steps/s            {f['rk4_steps_per_s']:10.0f}   ({f['us_per_step']:.1f} µs/step)")
     print(f"  real-time factor       {f['real_time_factor']:10.0f}×")
     print(f"  derivative evals/s     {f['derivative_evals_per_s']:10.0f}   ({1e6 / f['derivative_evals_per_s']:.1f} µs each, 4 per step)")
     print("  per force group (µs):  " + "  ".join(f"{k[3:]} {v:.1f}" for k, v in f.items() if k.startswith("us_") and k != "us_per_step"))
+    if args.physics_only:
+        return 0
+
+    from sitl.bench_lockstep import in_process_us, lockstep_rate
+    from sitl.log.tools.bench import bench_read, bench_write
+
+    params = load_vehicle(args.vehicle)
+    env = Environment()
+    with tempfile.TemporaryDirectory(prefix="auv_sitl_bench_") as d:
+        rate, us_wall, cpu = lockstep_rate(params, env, args.steps, Path(d) / "lockstep.mcap")
+        inproc = in_process_us(params, env, args.steps, Path(d) / "inproc.mcap")
+        w = bench_write(Path(d) / "write.mcap", args.steps)
+        raw, dec, n = bench_read(Path(d) / "write.mcap")
+    print(f"lockstep loop (simulator + a minimal responder process over loopback UDP, full logging):")
+    print(f"  {rate:10.0f} steps/s   ×{rate * args.dt:.0f} real time   simulator CPU {cpu:.0f} µs/step"
+          f"   (in-process, no sockets: {inproc:.0f} µs/step)")
+    print(f"logging: {w.us_per_step:.0f} µs CPU/step, {w.bytes_per_step:.0f} B/step "
+          f"({w.bytes_per_step * 3600 / args.dt / 1e6:.1f} MB per simulated hour)")
+    print(f"log read: {raw / 1e3:.0f}k msg/s raw, {dec / 1e3:.0f}k msg/s decoded ({n} messages)")
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"peak memory of this process: {peak:.0f} MB")
+    print("(the full autopilot in the loop: `auv-sitl run missions/quick_dive_turn.csv` prints its real-time factor)")
     return 0
