@@ -21,12 +21,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Sequence
 
 import numpy as np
 
 from autopilot.params import ParameterStore
 
 Vec3 = tuple[float, float, float]
+Quat = tuple[float, float, float, float]
 
 # MAV_SYS_STATUS_SENSOR bits used in ``Estimate.health``
 SENSOR_GYRO = 1
@@ -195,16 +197,16 @@ def depth_from_pressure(abs_pressure_hpa: float, surface_hpa: float, rho_kg_m3: 
     return (abs_pressure_hpa - surface_hpa) * 100.0 / (rho_kg_m3 * g_m_s2)
 
 
-def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+def quat_multiply(a: Sequence[float], b: Sequence[float]) -> Quat:
     """Hamilton product a ⊗ b, (w, x, y, z)."""
     aw, ax, ay, az = a
     bw, bx, by, bz = b
-    return np.array([
+    return (
         aw * bw - ax * bx - ay * by - az * bz,
         aw * bx + ax * bw + ay * bz - az * by,
         aw * by - ax * bz + ay * bw + az * bx,
         aw * bz + ax * by - ay * bx + az * bw,
-    ])
+    )
 
 
 def quat_to_rotation(q: np.ndarray) -> np.ndarray:
@@ -217,20 +219,38 @@ def quat_to_rotation(q: np.ndarray) -> np.ndarray:
     ])
 
 
-def euler_to_quat(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
+def euler_to_quat(roll_rad: float, pitch_rad: float, yaw_rad: float) -> Quat:
     """q_nb for R = Rz(ψ)·Ry(θ)·Rx(φ)."""
     cr, sr = math.cos(roll_rad / 2), math.sin(roll_rad / 2)
     cp, sp = math.cos(pitch_rad / 2), math.sin(pitch_rad / 2)
     cy, sy = math.cos(yaw_rad / 2), math.sin(yaw_rad / 2)
-    return np.array([
+    return (
         cr * cp * cy + sr * sp * sy,
         sr * cp * cy - cr * sp * sy,
         cr * sp * cy + sr * cp * sy,
         cr * cp * sy - sr * sp * cy,
-    ])
+    )
 
 
-def quat_to_euler(q: np.ndarray) -> tuple[float, float, float]:
+def rotate_to_ned(q: Sequence[float], v: Sequence[float]) -> Vec3:
+    """R_nb·v (body → NED) on floats, R_nb from q_nb as in :func:`quat_to_rotation`."""
+    w, x, y, z = q
+    v0, v1, v2 = v
+    return ((1 - 2 * (y * y + z * z)) * v0 + 2 * (x * y - w * z) * v1 + 2 * (x * z + w * y) * v2,
+            2 * (x * y + w * z) * v0 + (1 - 2 * (x * x + z * z)) * v1 + 2 * (y * z - w * x) * v2,
+            2 * (x * z - w * y) * v0 + 2 * (y * z + w * x) * v1 + (1 - 2 * (x * x + y * y)) * v2)
+
+
+def rotate_to_body(q: Sequence[float], v: Sequence[float]) -> Vec3:
+    """R_nbᵀ·v (NED → body) on floats."""
+    w, x, y, z = q
+    v0, v1, v2 = v
+    return ((1 - 2 * (y * y + z * z)) * v0 + 2 * (x * y + w * z) * v1 + 2 * (x * z - w * y) * v2,
+            2 * (x * y - w * z) * v0 + (1 - 2 * (x * x + z * z)) * v1 + 2 * (y * z + w * x) * v2,
+            2 * (x * z + w * y) * v0 + 2 * (y * z - w * x) * v1 + (1 - 2 * (x * x + y * y)) * v2)
+
+
+def quat_to_euler(q: Sequence[float]) -> tuple[float, float, float]:
     """(roll, pitch, yaw) rad, ZYX, yaw in (−π, π]."""
     w, x, y, z = q
     roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
@@ -239,7 +259,7 @@ def quat_to_euler(q: np.ndarray) -> tuple[float, float, float]:
     return roll, pitch, yaw
 
 
-def euler_rates(roll_rad: float, pitch_rad: float, omega_body: np.ndarray) -> Vec3:
+def euler_rates(roll_rad: float, pitch_rad: float, omega_body: Sequence[float]) -> Vec3:
     """(φ̇, θ̇, ψ̇) rad/s from body rates (p, q, r) (Fossen 2011, Eq. 2.28)."""
     p, q, r = omega_body
     sr, cr = math.sin(roll_rad), math.cos(roll_rad)
@@ -248,30 +268,40 @@ def euler_rates(roll_rad: float, pitch_rad: float, omega_body: np.ndarray) -> Ve
     return (p + tp * (q * sr + r * cr), q * cr - r * sr, (q * sr + r * cr) / cp)
 
 
-def tilt_from_accel(f_body: np.ndarray) -> tuple[float, float]:
+def tilt_from_accel(f_body: Sequence[float]) -> tuple[float, float]:
     """(roll, pitch) rad from the specific force at rest, f = R_nbᵀ·(0, 0, −g)."""
     fx, fy, fz = f_body
     return math.atan2(-fy, -fz), math.atan2(fx, math.hypot(fy, fz))
 
 
-def centripetal_compensated(accel_body: np.ndarray, omega_body: np.ndarray,
-                            v_body: np.ndarray, v_dot_body: np.ndarray | None = None) -> np.ndarray:
+def centripetal_compensated(accel_body: Sequence[float], omega_body: Sequence[float],
+                            v_body: Sequence[float], v_dot_body: Sequence[float] | None = None) -> Vec3:
     """Specific force minus ω×v and v̇ (body FRD, m/s²): ≈ −g_b, the "up" reference
     (the accelerometer at the body origin reads f = v̇ + ω×v − g_b)."""
-    f = accel_body - np.cross(omega_body, v_body)
-    return f if v_dot_body is None else f - v_dot_body
+    ax, ay, az = accel_body
+    p, q, r = omega_body
+    u, v, w = v_body
+    f = (ax - (q * w - r * v), ay - (r * u - p * w), az - (p * v - q * u))
+    if v_dot_body is None:
+        return f
+    return (f[0] - v_dot_body[0], f[1] - v_dot_body[1], f[2] - v_dot_body[2])
 
 
-def accel_weight(f_body: np.ndarray, omega_body: np.ndarray, g_m_s2: float,
+def _norm3(v: Sequence[float]) -> float:
+    x, y, z = v
+    return math.sqrt(x * x + y * y + z * z)
+
+
+def accel_weight(f_body: Sequence[float], omega_body: Sequence[float], g_m_s2: float,
                  gate_fraction: float, rate_ref_rad_s: float) -> float:
     """Trust 0..1 in a (compensated) specific force as the "up" reference: falls linearly to 0
     as |‖f‖ − g| reaches ``gate_fraction``·g, and as 1/(1 + (|ω|/rate_ref)²) with the turn rate."""
-    norm_w = 1.0 - abs(float(np.linalg.norm(f_body)) - g_m_s2) / (gate_fraction * g_m_s2)
-    rate = float(np.linalg.norm(omega_body)) / rate_ref_rad_s
+    norm_w = 1.0 - abs(_norm3(f_body) - g_m_s2) / (gate_fraction * g_m_s2)
+    rate = _norm3(omega_body) / rate_ref_rad_s
     return max(norm_w, 0.0) / (1.0 + rate * rate)
 
 
-def mag_heading(mag_body: np.ndarray, roll_rad: float, pitch_rad: float,
+def mag_heading(mag_body: Sequence[float], roll_rad: float, pitch_rad: float,
                 declination_rad: float) -> float:
     """True heading rad from a body-frame magnetometer, tilt-compensated with roll/pitch."""
     sr, cr = math.sin(roll_rad), math.cos(roll_rad)
@@ -305,15 +335,17 @@ def ne_to_geodetic(north_m: float, east_m: float, origin: tuple[float, float]) -
     return lat, (lon + 540.0) % 360.0 - 180.0
 
 
-def _rotate(q: np.ndarray, omega_body: np.ndarray, dt: float) -> np.ndarray:
+def _rotate(q: Quat, omega_body: Vec3, dt: float) -> Quat:
     """q ⊗ exp(½·ω·dt): exact for a constant body rate over dt."""
-    rate = float(np.linalg.norm(omega_body))
+    wx, wy, wz = omega_body
+    rate = math.sqrt(wx * wx + wy * wy + wz * wz)
     if rate * dt <= 0.0:
         return q
     half = 0.5 * rate * dt
-    dq = np.concatenate(([math.cos(half)], math.sin(half) * omega_body / rate))
-    out = quat_multiply(q, dq)
-    return out / np.linalg.norm(out)
+    s = math.sin(half)
+    a, b, c, d = quat_multiply(q, (math.cos(half), s * wx / rate, s * wy / rate, s * wz / rate))
+    n = math.sqrt(a * a + b * b + c * c + d * d)
+    return (a / n, b / n, c / n, d / n)
 
 
 def _wrap(a: float) -> float:
@@ -322,6 +354,17 @@ def _wrap(a: float) -> float:
 
 def _finite(v) -> bool:
     return all(math.isfinite(x) for x in v)
+
+
+def _vec3(v: Sequence[float]) -> Vec3:
+    return (float(v[0]), float(v[1]), float(v[2]))
+
+
+def _finite3(v: Vec3) -> bool:
+    return math.isfinite(v[0]) and math.isfinite(v[1]) and math.isfinite(v[2])
+
+
+_ZERO3: Vec3 = (0.0, 0.0, 0.0)
 
 
 # ---------------------------------------------------------------- the filter
@@ -337,14 +380,14 @@ class Estimator:
 
     def reset(self) -> None:
         """Forget everything except the configured origin."""
-        self._q: np.ndarray | None = None
-        self._bias = np.zeros(3)
+        self._q: Quat | None = None
+        self._bias: Vec3 = _ZERO3
         self._last_usec: int | None = None
         self._depth = 0.0
         self._depth_rate = 0.0
-        self._pos_ne = np.zeros(2)
+        self._pos_ne: tuple[float, float] = (0.0, 0.0)
         self._dvl: DvlVelocity | None = None
-        self._dvl_accel = np.zeros(3)
+        self._dvl_accel: Vec3 = _ZERO3
         self._gps_usec: int | None = None
         self._altitude: float | None = None
         self._seen_usec: dict[int, int] = {}
@@ -367,21 +410,21 @@ class Estimator:
             dt = 0.0
         self._last_usec = frame.time_usec
 
-        accel = np.array(frame.accel_m_s2, dtype=float)
-        gyro = np.array(frame.gyro_rad_s, dtype=float)
-        mag = np.array(frame.mag_gauss, dtype=float)
+        accel = _vec3(frame.accel_m_s2)
+        gyro = _vec3(frame.gyro_rad_s)
+        mag = _vec3(frame.mag_gauss)
         fu = frame.fields_updated
         present = 0
-        accel_ok = (fu & _UPDATED_ACCEL) == _UPDATED_ACCEL and _finite(accel)
-        gyro_ok = (fu & _UPDATED_GYRO) == _UPDATED_GYRO and _finite(gyro)
-        mag_ok = (fu & _UPDATED_MAG) == _UPDATED_MAG and _finite(mag) and np.linalg.norm(mag) > 1e-6
+        accel_ok = (fu & _UPDATED_ACCEL) == _UPDATED_ACCEL and _finite3(accel)
+        gyro_ok = (fu & _UPDATED_GYRO) == _UPDATED_GYRO and _finite3(gyro)
+        mag_ok = (fu & _UPDATED_MAG) == _UPDATED_MAG and _finite3(mag) and _norm3(mag) > 1e-6
         press_ok = (fu & _UPDATED_PRESS) == _UPDATED_PRESS and math.isfinite(frame.abs_pressure_hpa)
         present |= SENSOR_ACCEL if accel_ok else 0
         present |= SENSOR_GYRO if gyro_ok else 0
         present |= SENSOR_MAG if mag_ok else 0
         present |= SENSOR_ABS_PRESSURE if press_ok else 0
         if not gyro_ok:
-            gyro = np.zeros(3)
+            gyro = _ZERO3
 
         if dvl is not None and _finite(dvl.v_body_m_s) and dvl.quality != -1:
             self._fold_dvl_accel(dvl)
@@ -390,11 +433,11 @@ class Estimator:
                      and (frame.time_usec - self._dvl.time_usec) * 1e-6 <= c.dvl_timeout_s)
         if dvl_fresh:
             assert self._dvl is not None
-            v_body = np.array(self._dvl.v_body_m_s, dtype=float)
+            v_body = _vec3(self._dvl.v_body_m_s)
             source = "dvl"
             present |= SENSOR_DVL
         else:
-            v_body = np.array([c.speed_per_rpm * rpm, 0.0, 0.0])
+            v_body = (c.speed_per_rpm * rpm, 0.0, 0.0)
             source = "rpm"
 
         self._update_attitude(accel if accel_ok else None, gyro, mag if mag_ok else None, dt,
@@ -410,15 +453,14 @@ class Estimator:
                 self._depth_rate += alpha * (raw - self._depth_rate)
             self._depth = depth
 
-        R_nb = quat_to_rotation(self._q)
-        v_ned = R_nb @ v_body
-        self._pos_ne += v_ned[:2] * dt
+        v_ned = rotate_to_ned(self._q, v_body)
+        self._pos_ne = (self._pos_ne[0] + v_ned[0] * dt, self._pos_ne[1] + v_ned[1] * dt)
 
         if gps is not None and gps.fix_type >= 2 and math.isfinite(gps.lat_deg) \
                 and math.isfinite(gps.lon_deg):
             if self.origin is None:
                 self.origin = (gps.lat_deg, gps.lon_deg)
-            self._pos_ne = np.array(geodetic_to_ne(gps.lat_deg, gps.lon_deg, self.origin))
+            self._pos_ne = geodetic_to_ne(gps.lat_deg, gps.lon_deg, self.origin)
             self._gps_usec = gps.time_usec
         if self._gps_usec is not None and \
                 (frame.time_usec - self._gps_usec) * 1e-6 <= GPS_TIMEOUT_S:
@@ -428,16 +470,18 @@ class Estimator:
             present |= SENSOR_ALTIMETER
 
         q = self._q
-        omega = gyro + self._bias
+        bias = self._bias
+        omega = (gyro[0] + bias[0], gyro[1] + bias[1], gyro[2] + bias[2])
         pos = (float(self._pos_ne[0]), float(self._pos_ne[1]), self._depth)
         depth, depth_rate = self._depth, self._depth_rate
         if c.truth and truth is not None and _finite(truth.q_nb) and _finite(truth.omega_body_rad_s):
             present |= SENSOR_TRUTH
-            q = np.array(truth.q_nb, dtype=float)
-            q /= np.linalg.norm(q)
-            omega = np.array(truth.omega_body_rad_s, dtype=float)
-            v_ned = np.array(truth.v_ned_m_s, dtype=float)
-            v_body = quat_to_rotation(q).T @ v_ned
+            qw, qx, qy, qz = (float(x) for x in truth.q_nb)
+            n_q = math.sqrt(qw * qw + qx * qx + qy * qy + qz * qz)
+            q = (qw / n_q, qx / n_q, qy / n_q, qz / n_q)
+            omega = _vec3(truth.omega_body_rad_s)
+            v_ned = _vec3(truth.v_ned_m_s)
+            v_body = rotate_to_body(q, v_ned)
             source = "truth"
             depth, depth_rate = -truth.alt_m, float(v_ned[2])
             if self.origin is None:
@@ -453,14 +497,14 @@ class Estimator:
         seen_p = self._seen_usec.get(SENSOR_ABS_PRESSURE)
         self.estimate = Estimate(
             time_usec=frame.time_usec,
-            q_nb=tuple(float(x) for x in q),  # type: ignore[arg-type]
+            q_nb=q,
             roll_rad=roll, pitch_rad=pitch, yaw_rad=yaw,
-            omega_body_rad_s=tuple(float(x) for x in omega),  # type: ignore[arg-type]
+            omega_body_rad_s=omega,
             euler_rates_rad_s=euler_rates(roll, pitch, omega),
-            v_body_m_s=tuple(float(x) for x in v_body),  # type: ignore[arg-type]
-            v_ned_m_s=tuple(float(x) for x in v_ned),  # type: ignore[arg-type]
+            v_body_m_s=v_body,
+            v_ned_m_s=v_ned,
             pos_ned_m=pos, depth_m=depth, depth_rate_m_s=depth_rate,
-            speed_m_s=float(np.linalg.norm(v_body)),
+            speed_m_s=_norm3(v_body),
             lat_deg=lat, lon_deg=lon, origin=self.origin, altitude_m=self._altitude,
             velocity_source=source, present=present, health=health,
             depth_age_s=math.inf if seen_p is None else (frame.time_usec - seen_p) * 1e-6,
@@ -488,15 +532,18 @@ class Estimator:
             return
         dt = (dvl.time_usec - prev.time_usec) * 1e-6
         if not 0.0 < dt <= self.config.dvl_timeout_s:
-            self._dvl_accel = np.zeros(3)
+            self._dvl_accel = _ZERO3
             return
-        raw = (np.array(dvl.v_body_m_s) - np.array(prev.v_body_m_s)) / dt
-        self._dvl_accel += dt / (DVL_ACCEL_TAU_S + dt) * (raw - self._dvl_accel)
+        v, u = _vec3(dvl.v_body_m_s), _vec3(prev.v_body_m_s)
+        k = dt / (DVL_ACCEL_TAU_S + dt)
+        a0, a1, a2 = self._dvl_accel
+        self._dvl_accel = (a0 + k * ((v[0] - u[0]) / dt - a0), a1 + k * ((v[1] - u[1]) / dt - a1),
+                           a2 + k * ((v[2] - u[2]) / dt - a2))
 
-    def _update_attitude(self, accel: np.ndarray | None, gyro: np.ndarray,
-                         mag: np.ndarray | None, dt: float,
-                         v_body: np.ndarray | None = None,
-                         v_dot_body: np.ndarray | None = None) -> None:
+    def _update_attitude(self, accel: Vec3 | None, gyro: Vec3,
+                         mag: Vec3 | None, dt: float,
+                         v_body: Vec3 | None = None,
+                         v_dot_body: Vec3 | None = None) -> None:
         c = self.config
         if self._q is None:
             roll, pitch = tilt_from_accel(accel) if accel is not None else (0.0, 0.0)
@@ -506,10 +553,13 @@ class Estimator:
         if dt <= 0.0:
             return
         # predict with the bias-corrected gyro, then correct toward accel/mag (no lead)
-        omega = gyro + self._bias
-        self._q = _rotate(self._q, omega, dt)
-        R_nb = quat_to_rotation(self._q)
-        error = np.zeros(3)
+        b = self._bias
+        omega = (gyro[0] + b[0], gyro[1] + b[1], gyro[2] + b[2])
+        q = self._q = _rotate(self._q, omega, dt)
+        w, x, y, z = q
+        # third row of R_nb: the body-frame components of NED "down"
+        d0, d1, d2 = 2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)
+        ex = ey = ez = 0.0
         weight = 0.0
         if accel is not None:
             f = accel
@@ -518,14 +568,20 @@ class Estimator:
             weight = accel_weight(f, omega, c.gravity_m_s2, c.accel_gate_fraction,
                                   c.accel_rate_ref_rad_s)
             if weight > 0.0:
-                up_measured = f / float(np.linalg.norm(f))
-                up_estimated = -R_nb[2, :]
-                error += weight * np.cross(up_measured, up_estimated)
+                n_f = _norm3(f)
+                m0, m1, m2 = f[0] / n_f, f[1] / n_f, f[2] / n_f  # measured "up"; estimated = −d
+                ex = weight * (m1 * -d2 - m2 * -d1)
+                ey = weight * (m2 * -d0 - m0 * -d2)
+                ez = weight * (m0 * -d1 - m1 * -d0)
         if mag is not None:
-            roll, pitch, yaw = quat_to_euler(self._q)
-            yaw_error = _wrap(mag_heading(mag, roll, pitch, c.mag_declination_rad) - yaw)
-            error += math.sin(yaw_error) * R_nb[2, :]
-        if weight >= BIAS_LEARN_MIN_WEIGHT and float(np.linalg.norm(error)) < BIAS_LEARN_MAX_ERROR:
-            self._bias = np.clip(self._bias + c.ahrs_ki * error * dt,
-                                 -GYRO_BIAS_MAX_RAD_S, GYRO_BIAS_MAX_RAD_S)
-        self._q = _rotate(self._q, c.ahrs_kp * error, dt)
+            roll, pitch, yaw = quat_to_euler(q)
+            s_yaw = math.sin(_wrap(mag_heading(mag, roll, pitch, c.mag_declination_rad) - yaw))
+            ex, ey, ez = ex + s_yaw * d0, ey + s_yaw * d1, ez + s_yaw * d2
+        if weight >= BIAS_LEARN_MIN_WEIGHT and \
+                math.sqrt(ex * ex + ey * ey + ez * ez) < BIAS_LEARN_MAX_ERROR:
+            ki, lim = c.ahrs_ki, GYRO_BIAS_MAX_RAD_S
+            self._bias = (min(max(b[0] + ki * ex * dt, -lim), lim),
+                          min(max(b[1] + ki * ey * dt, -lim), lim),
+                          min(max(b[2] + ki * ez * dt, -lim), lim))
+        kp = c.ahrs_kp
+        self._q = _rotate(q, (kp * ex, kp * ey, kp * ez), dt)
