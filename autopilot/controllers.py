@@ -211,7 +211,7 @@ class ClosedLoopController:
         (partly held) fin and rpm commands; a new ``config`` takes effect now."""
         if not dt_s > 0.0 or not math.isfinite(dt_s):
             raise ValueError(f"dt_s must be > 0 and finite, got {dt_s}")
-        if config is not None and config != self.config:
+        if config is not None and config is not self.config and config != self.config:
             self._apply_config(config)
         c = self.config
         lim = c.fin_lim_deg

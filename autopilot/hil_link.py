@@ -286,11 +286,16 @@ def encode_reply(mav: mavlink2.MAVLink, time_usec: int, controls: Sequence[float
                  status: Sequence[float], heartbeat: bytes = b"") -> bytes:
     """One answer datagram: [HEARTBEAT] + HIL_ACTUATOR_CONTROLS + DEBUG_FLOAT_ARRAY AP_STATUS.
     Controls are zeroed while disarmed; NaN controls are sent as 0."""
-    ctl = [float(c) if armed and math.isfinite(c) else 0.0 for c in controls][:N_CONTROLS]
-    ctl += [0.0] * (N_CONTROLS - len(ctl))
+    # struct converts each value with float() itself (as pymavlink's pack does)
+    if armed:
+        ctl = [c if math.isfinite(c) else 0.0 for c in controls[:N_CONTROLS]]
+        ctl += [0.0] * (N_CONTROLS - len(ctl))
+    else:
+        ctl = [0.0] * N_CONTROLS
     mode = MODE_FLAG_CUSTOM | (MODE_FLAG_ARMED if armed else 0)
-    data = [float(v) for v in status][:AP_STATUS_LEN]
-    data += [0.0] * (AP_STATUS_LEN - len(data))
+    data = list(status[:AP_STATUS_LEN])
+    if len(data) < AP_STATUS_LEN:
+        data += [0.0] * (AP_STATUS_LEN - len(data))
     t_us = int(time_usec)
     if mav.signing.sign_outgoing:
         out = mav.hil_actuator_controls_encode(t_us, ctl, mode, FLAG_LOCKSTEP).pack(mav)

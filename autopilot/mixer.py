@@ -38,17 +38,21 @@ def mix(
     """Four fin deflections (rad, HIL order), each clipped to ±fin_max_rad (sign kept)."""
     if not fin_max_rad > 0.0:
         raise ValueError(f"fin_max_rad must be > 0, got {fin_max_rad}")
-    cmd = (rudder_rad, elevator_rad, roll_rad)
-    if not all(math.isfinite(c) for c in cmd):
-        raise ValueError(f"non-finite fin command {cmd}")
-    fins = [sum(m * c for m, c in zip(row, cmd)) for row in MIX]
-    return tuple(_clip(f, fin_max_rad) for f in fins)  # type: ignore[return-value]
+    if not (math.isfinite(rudder_rad) and math.isfinite(elevator_rad) and math.isfinite(roll_rad)):
+        raise ValueError(f"non-finite fin command {(rudder_rad, elevator_rad, roll_rad)}")
+    lim = fin_max_rad
+    # the same sums as sum(m * c for m, c in zip(row, cmd)), starting from 0 as sum() does
+    return tuple(min(max(0 + m_r * rudder_rad + m_e * elevator_rad + m_a * roll_rad, -lim), lim)
+                 for m_r, m_e, m_a in MIX)  # type: ignore[return-value]
 
 
 def _scaled(value: float, full_scale: float) -> float:
     if not math.isfinite(value):
         return 0.0
-    return _clip(value / full_scale, 1.0)
+    return min(max(value / full_scale, -1.0), 1.0)
+
+
+_ZERO_TAIL = [0.0] * (N_CONTROLS - 5)
 
 
 def scale_controls(
@@ -59,8 +63,9 @@ def scale_controls(
         raise ValueError(f"max_rpm ({max_rpm}) and fin_max_rad ({fin_max_rad}) must be > 0")
     if len(fins_rad) != 4:
         raise ValueError(f"expected 4 fin deflections, got {len(fins_rad)}")
-    controls = [_scaled(rpm, max_rpm)] + [_scaled(f, fin_max_rad) for f in fins_rad]
-    return controls + [0.0] * (N_CONTROLS - len(controls))
+    f0, f1, f2, f3 = fins_rad
+    return [_scaled(rpm, max_rpm), _scaled(f0, fin_max_rad), _scaled(f1, fin_max_rad),
+            _scaled(f2, fin_max_rad), _scaled(f3, fin_max_rad)] + _ZERO_TAIL
 
 
 def unscale_controls(

@@ -8,6 +8,7 @@ import math
 import os
 import random
 
+import numpy as np
 import pytest
 
 os.environ["MAVLINK20"] = "1"
@@ -255,6 +256,9 @@ def test_reply_encoder_is_byte_identical_to_pymavlink() -> None:
         (2**63, [NAN, INF, -INF, -0.0, 1e-45], True, [NAN, INF, -INF, -0.0] + [3.4e38] * 54),
         (123, [0.1] * 20, True, [1.5] * 70),          # too long: cut to 16 / 58
         (456, [0.3], True, [2.0, 0.0, 0.0]),           # too short: zero-padded, then truncated
+        (789, np.array([0.2, 0.1, 0.0, 1.0, -1.0]), True, np.linspace(-1.0, 1.0, 58)),  # numpy
+        (790, (1, 0, -1, 0, 0), True, tuple(range(58))),  # ints and bools
+        (791, [True, False], True, [True] * 58),
     ]
     cases += [(rng.randrange(2**40), [rng.uniform(-1, 1) for _ in range(5)], rng.random() < 0.5,
                [rng.choice((0.0, NAN, rng.uniform(-1e4, 1e4))) for _ in range(58)]) for _ in range(200)]
