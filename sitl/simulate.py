@@ -271,11 +271,18 @@ def run(args: argparse.Namespace) -> int:
             if args.progress:
                 next_report = [clock.monotonic()]
 
+                first_step = [True]
+
                 def stop() -> bool:
+                    # every 0.5 s of wall time, and once as soon as the first step is answered
+                    # (so a launcher knows the link is up even on a run shorter than 0.5 s)
                     now = clock.monotonic()
-                    if now >= next_report[0] and runner_box:
-                        next_report[0] = now + 0.5
-                        print(f"progress {runner_box[0].sim_time_s:.1f}", flush=True)
+                    if runner_box:
+                        t = runner_box[0].sim_time_s
+                        if now >= next_report[0] or (first_step[0] and t > 0.0):
+                            first_step[0] = first_step[0] and t <= 0.0
+                            next_report[0] = now + 0.5
+                            print(f"progress {t:.1f}", flush=True)
                     return stop_flag.is_set()
             runner = SitlRunner(params, env, sensor_params, config, transport, log, x0=x0, stop=stop,
                                 faults=faults)
