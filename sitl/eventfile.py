@@ -69,7 +69,8 @@ def load_open_loop(path: str | Path, params: VehicleParams | None = None) -> Ope
     header = [h.strip() for h in next(csv.reader([header_text]))]
     for col in header:
         if col not in REQUIRED + OPTIONAL:
-            raise EventFileError(f"{name}:{header_line}: column '{col}': unknown column (expected {','.join(REQUIRED)}[,roll_deg])")
+            hint = " — a closed-loop file (Table 2): fly it with auv-sitl run" if col in ("heading_deg", "depth_m") else ""
+            raise EventFileError(f"{name}:{header_line}: column '{col}': unknown column (expected {','.join(REQUIRED)}[,roll_deg]){hint}")
     for col in REQUIRED:
         if col not in header:
             raise EventFileError(f"{name}:{header_line}: column '{col}': missing from the header")

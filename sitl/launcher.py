@@ -255,7 +255,7 @@ def run_mission(a: argparse.Namespace) -> RunOutcome:
         return RunOutcome(EXIT_INTERRUPTED, "interrupted", "stopped by Ctrl-C", log_path, progress.t_s, wall, None)
     if sim_rc == EXIT_USAGE or not log_path.exists():
         detail = next((l for l in reversed(sim_err) if l.strip()), "") or next((l for l in reversed(ap_lines) if "error" in l), "")
-        raise ValueError(detail.strip() or f"the simulator exited with code {sim_rc}")
+        raise ValueError(detail.strip().removeprefix("auv-sitl sim: error: ") or f"the simulator exited with code {sim_rc}")
 
     from sitl.log.reader import read_messages
 
