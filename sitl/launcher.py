@@ -263,11 +263,10 @@ def run_mission(a: argparse.Namespace) -> RunOutcome:
     result = scan.metadata.get("sitl.result", {})
     status = result.get("status", "unknown")
     reason = result.get("reason", "")
-    sim_time = float(result.get("t_end_s", result.get("sim_time_s", progress.t_s)) or progress.t_s)
+    sim_time = float(result.get("t_end_s", progress.t_s))
     report = None
     try:
         report = analyse(trace_from_log(log_path), checks, completed=(status == "completed"))
-        sim_time = float(report_time(log_path, report, sim_time))
     except ValueError as e:
         reason = f"{reason}; {e}" if reason else str(e)
     if sim_rc not in (0,):
@@ -282,11 +281,6 @@ def run_mission(a: argparse.Namespace) -> RunOutcome:
     fo = fault_outcome(log_path) if a.fault else None
     return RunOutcome(code, status, reason, log_path, sim_time, wall, report,
                       fo.lines if fo else (), fo.surfaced_for_depth_loss if fo else False)
-
-
-def report_time(log_path: Path, report: MissionReport, fallback: float) -> float:
-    ends = [g.t_end_s for g in report.legs]
-    return max(ends + [fallback])
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
