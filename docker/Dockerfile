@@ -8,5 +8,5 @@ COPY autopilot ./autopilot
 COPY missions ./missions
 RUN pip install --no-cache-dir . && mkdir -p /logs
 # the simulator's HIL port and the autopilot's ground-control port
-EXPOSE 4560/udp 14550/udp
+EXPOSE 4560/udp 14551/udp
 CMD ["auv-sitl", "--help"]

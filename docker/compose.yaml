@@ -1,9 +1,13 @@
-# Simulator and autopilot as two services, in real time, with the autopilot's ground-control
-# link published on the host's UDP 14550 (QGroundControl, MAVProxy: listen with udpin:0.0.0.0:14550
-# or connect to udpout:127.0.0.1:14550).
+# Simulator and autopilot as two services, in real time.
 #   docker compose -f docker/compose.yaml up --build
+# Ground control on the host:
+#   - QGroundControl / MAVProxy listening on UDP 14550 (their default; MAVProxy:
+#     mavproxy.py --master=udpin:0.0.0.0:14550): the autopilot sends its telemetry to the host's 14550.
+#   - MAVSDK / pymavlink scripts that connect out: udpout:127.0.0.1:14551 (published below; the
+#     autopilot answers whoever talks to it there).
 # Logs land in ./logs on the host. Inside the compose network the services bind to all interfaces
-# of their container (an explicit choice: loopback would be unreachable from the other container).
+# of their container (an explicit choice: loopback would be unreachable from the other container);
+# the published port is bound to the host's loopback only.
 name: auv-sitl
 services:
   sim:
@@ -21,6 +25,8 @@ services:
     depends_on: [sim]
     command: ["python", "-m", "autopilot", "--hil", "udp:sim:4560", "--mission", "missions/quick_dive_turn.csv",
               "--auto-arm", "--max-rpm", "2200", "--fin-max-deg", "15",
-              "--gcs", "udpin:0.0.0.0:14550"]
+              "--gcs", "udpout:host.docker.internal:14550", "--gcs", "udpin:0.0.0.0:14551"]
+    extra_hosts:
+      - "host.docker.internal:host-gateway"
     ports:
-      - "127.0.0.1:14550:14550/udp"
+      - "127.0.0.1:14551:14551/udp"
