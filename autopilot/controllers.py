@@ -39,6 +39,7 @@ class ControllerConfig:
     hdg_db_deg: float = 2.0
     roll_on_deg: float = 1.0
     depth_d_uses_w: bool = False
+    depth_db_hold_i: bool = False      # inside the deadband hold trim + the frozen integral (learned trim)
     pitch_kp: float = 0.5
     pitch_kd: float = 1.0
     pitch_in_db: bool = True
@@ -74,7 +75,7 @@ class ControllerConfig:
             hdg_kp=g("HDG_KP"), hdg_ki=g("HDG_KI"), hdg_kd=g("HDG_KD"),
             roll_kp=g("ROLL_KP"), roll_ki=g("ROLL_KI"), roll_kd=g("ROLL_KD"),
             depth_db_m=g("DEPTH_DB_M"), hdg_db_deg=g("HDG_DB_DEG"), roll_on_deg=g("ROLL_ON_DEG"),
-            depth_d_uses_w=g("DEPTH_D_SRC") >= 0.5,
+            depth_d_uses_w=g("DEPTH_D_SRC") >= 0.5, depth_db_hold_i=g("DEPTH_DB_HOLD_I") >= 0.5,
             pitch_kp=g("PITCH_KP"), pitch_kd=g("PITCH_KD"), pitch_in_db=g("PITCH_IN_DB") >= 0.5,
             pitch_lim_deg=g("PITCH_LIM_DEG"),
             fin_lim_deg=g("FIN_LIM_DEG"), fin_max_deg=g("FIN_MAX_DEG"),
@@ -244,7 +245,8 @@ class ClosedLoopController:
         depth_err = targets.depth_m - m.depth_m
         if abs(depth_err) < c.depth_db_m:
             self.depth_pid.hold()
-            return AxisState(depth_err, self.depth_pid.components, 0.0, True, False), 0.0
+            held = self.depth_pid.integral if c.depth_db_hold_i else 0.0
+            return AxisState(depth_err, self.depth_pid.components, 0.0, True, False), held
         rate = m.w_m_s if c.depth_d_uses_w else m.depth_rate_m_s
         # u = kp·e + i − kd·rate; elevator = trim − u: too shallow ⇒ nose down, sinking ⇒ nose up.
         u = self.depth_pid.update(targets.depth_m, m.depth_m, dt_s, measurement_rate=rate)

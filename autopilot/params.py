@@ -147,6 +147,7 @@ DEFAULT_SPECS: tuple[ParamSpec, ...] = (
     _S("HDG_DB_DEG", 2.0, 0.0, 180.0, "deg", "heading deadband: rudder at trim inside"),
     _S("ROLL_ON_DEG", 1.0, 0.0, 180.0, "deg", "roll control only when |roll| exceeds this"),
     _S("DEPTH_D_SRC", 0.0, 0.0, 1.0, "", "depth D input: 0 depth rate (+down), 1 body w (Eq. 12)"),
+    _S("DEPTH_DB_HOLD_I", 0.0, 0.0, 1.0, "", "inside the depth deadband: 0 elevator at trim (paper), 1 trim + the frozen integral (learned trim)"),
     # pitch stabilisation (not in the paper; PITCH_KP = PITCH_KD = 0 is the paper's law)
     _S("PITCH_KD", 1.0, 0.0, 100.0, "deg/(deg/s)", "pitch-rate damping on elevator (0 = off)"),
     _S("PITCH_KP", 0.5, 0.0, 100.0, "deg/deg", "pitch-angle feedback on elevator (0 = off)"),

@@ -220,3 +220,30 @@ def test_degenerate_leg_points_at_waypoint():
     assert r.heading_rad == pytest.approx(0.0)
     with pytest.raises(ValueError):
         los_heading((0, 0), (1, 1), (0, 0), 0.0)
+
+
+def test_learned_trim_option_holds_the_frozen_integral_inside_the_deadband():
+    """DEPTH_DB_HOLD_I = 1: inside the deadband the elevator is trim − (frozen integral);
+    the default (the paper's law) rests at trim."""
+    import dataclasses
+    import math
+
+    from autopilot.controllers import ClosedLoopController, ControllerConfig, Measurement, Targets
+
+    def measurement(depth_m):
+        return Measurement(depth_m, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+    targets = Targets(depth_m=20.0, heading_rad=0.0, rpm=880.0)
+    outs = {}
+    for hold in (False, True):
+        base = ControllerConfig()
+        c = dataclasses.replace(base, depth_db_hold_i=hold, pitch_kp=0.0, pitch_kd=0.0)
+        ctl = ClosedLoopController(c)
+        for _ in range(30):                      # 3 m too shallow: outside the deadband, the integral grows
+            ctl.step(targets, measurement(17.0), 1.0)
+        integral = ctl.depth_pid.integral
+        assert integral > 0.0
+        out = ctl.step(targets, measurement(19.0), 1.0)   # 1 m: inside the 2 m deadband
+        outs[hold] = (math.degrees(out.elevator_rad), integral)
+    assert outs[False][0] == pytest.approx(ControllerConfig().trim_elev_deg)
+    assert outs[True][0] == pytest.approx(ControllerConfig().trim_elev_deg - outs[True][1])
