@@ -1,8 +1,8 @@
 """MAVLink parameter protocol over a ParameterStore: list (paced), read, set, value. All REAL32.
 
 A PARAM_SET is always answered with PARAM_VALUE to every peer: the new value when accepted, the
-unchanged value when refused, plus a STATUSTEXT with the store's one-line reason and a PARAM_ERROR
-(ardupilotmega dialect) to the sender.
+unchanged value when refused, then a STATUSTEXT with the store's one-line reason; a refusal is
+preceded by a PARAM_ERROR (ardupilotmega dialect) to the sender.
 """
 
 from __future__ import annotations
@@ -94,11 +94,13 @@ class ParamServer:
                 self._store.set(name, value)
             except ValueError as exc:
                 reason = str(exc).splitlines()[0] if str(exc) else f"{name}: value {value:g} refused"
-        out = [Out(self.value_msg(index))]
-        if reason:
-            out += [Out(t) for t in statustext_msgs(self._m, SEVERITY_WARNING, f"PARAM_SET {reason}")]
-            out += self._error(who, name, index, MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE)
-        return out
+        if not reason:
+            return [Out(self.value_msg(index))]
+        # PARAM_ERROR first: MAVSDK resends a PARAM_SET echoed with another value, and the late
+        # answer to that resend would fail its next request for the same name.
+        return (self._error(who, name, index, MAV_PARAM_ERROR_VALUE_OUT_OF_RANGE)
+                + [Out(self.value_msg(index))]
+                + [Out(t) for t in statustext_msgs(self._m, SEVERITY_WARNING, f"PARAM_SET {reason}")])
 
     def _warn(self, text: str, who: Requester | None = None) -> list[Out]:
         return [Out(t, who.peer if who else None) for t in statustext_msgs(self._m, SEVERITY_WARNING, text)]

@@ -108,12 +108,12 @@ def test_param_set_refused_rebroadcasts_old_value(served, bad):
     vehicle, link, conn = served
     old = vehicle.params.get("AP_DEPTH_KP")
     conn.mav.param_set_send(1, 1, b"AP_DEPTH_KP", bad, M.MAV_PARAM_TYPE_REAL32)
+    err = recv(conn, "PARAM_ERROR", lambda e: e.param_id == "AP_DEPTH_KP")      # first (MAVSDK)
+    assert err is not None and err.error == 2 and (err.target_system, err.target_component) == (255, 190)
     m = recv(conn, "PARAM_VALUE", lambda m: m.param_id == "AP_DEPTH_KP")
     assert m is not None and m.param_value == old
     text = recv(conn, "STATUSTEXT", lambda t: "AP_DEPTH_KP" in t.text)
     assert text is not None and text.severity == M.MAV_SEVERITY_WARNING
-    err = recv(conn, "PARAM_ERROR", lambda e: e.param_id == "AP_DEPTH_KP")
-    assert err is not None and err.error == 2 and (err.target_system, err.target_component) == (255, 190)
     assert vehicle.params.get("AP_DEPTH_KP") == old
 
 

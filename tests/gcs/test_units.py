@@ -134,7 +134,8 @@ def test_param_server_with_the_autopilots_parameter_store():
     lo, hi = store.spec(name).min, store.spec(name).max
     out = server.handle(m.MAVLink_param_set_message(1, 1, name.encode(), hi + abs(hi) + 1.0, 9), who, 0.0)
     kinds = [o.msg.get_type() for o in out]
-    assert kinds[0] == "PARAM_VALUE" and out[0].msg.param_value == old and "PARAM_ERROR" in kinds
+    # PARAM_ERROR before the unchanged PARAM_VALUE: MAVSDK resends a set echoed with another value
+    assert kinds[:2] == ["PARAM_ERROR", "PARAM_VALUE"] and out[1].msg.param_value == old
     assert "\n" not in next(o.msg.text for o in out if o.msg.get_type() == "STATUSTEXT")
     mid = (lo + hi) / 2
     out = server.handle(m.MAVLink_param_set_message(1, 1, name.encode(), mid, 9), who, 0.0)
