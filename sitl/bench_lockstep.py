@@ -1,7 +1,7 @@
 """Lockstep benchmark: steps/s against a minimal responder process, and the per-step cost of
 physics, sensors, MAVLink and logging measured separately.
 
-    /work/venv/bin/python bench/bench_lockstep.py [--steps 2000] [--vehicle etv]
+    python bench/bench_lockstep.py [--steps 2000] [--vehicle etv]     (or: auv-sitl bench)
 
 The responder is a separate process (plain socket + one MAVLink object) that answers each step
 datagram with HIL_ACTUATOR_CONTROLS + AP_STATUS echoing time_usec, caching answers to resends.
