@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
@@ -117,7 +117,6 @@ class MissionReport:
     legs: list[LegReport]
     checks: list[CheckResult]
     estimator: dict[str, float]
-    stats: dict[str, float] = field(default_factory=dict)
 
     @property
     def passed(self) -> bool:
@@ -248,7 +247,8 @@ def analyse(trace: MissionTrace, checks: Mapping[str, float], completed: bool) -
 
 
 _STATE_FIELDS = (("t_s", None), ("depth_m", None), ("euler_rad", "roll"), ("euler_rad", "pitch"), ("euler_rad", "yaw"))
-_STATUS_FIELDS = ("target_depth_m", "target_heading_rad", "target_rpm", "mission_item", "mission_complete",
+# slot 48 of AP_STATUS is "mission complete" (docs/hil.md); its field keeps the name reserved_48
+_STATUS_FIELDS = ("target_depth_m", "target_heading_rad", "target_rpm", "mission_item", "reserved_48",
                   "est_depth_m", "est_roll_rad", "est_yaw_rad")
 
 
@@ -273,8 +273,6 @@ def trace_from_log(path: str | Path) -> MissionTrace:
             states[d["step"]] = tuple(num(d[k] if sub is None else d[k][sub]) for k, sub in _STATE_FIELDS)
         elif topic == "/autopilot/status":
             d = orjson.loads(message.data)  # type: ignore[attr-defined]
-            if "mission_complete" not in d:  # logs written before slot 48 had its name
-                d["mission_complete"] = d.get("reserved_48")
             status[d["step"]] = tuple(num(d[k]) for k in _STATUS_FIELDS)
 
     scan(path, on_message)

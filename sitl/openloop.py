@@ -78,15 +78,18 @@ def simulate(schedule: OpenLoopSchedule, params: VehicleParams, env: Environment
         applied = actuators.actuator_step(applied, commanded, dt_s, params)  # as the SITL loop does
         xs[k] = x
         us[k] = applied
+        # the step's first RK4 stage is the evaluation the log needs (no second evaluation)
+        if k < n:
+            x_next, e = dynamics.step_with_evaluation(t, x, applied, dt_s, params, env)
+        else:
+            x_next, e = x, dynamics.evaluate(t, x, applied, params, env)
         if log is not None:
-            e = dynamics.evaluate(t, x, applied, params, env)
             lat, lon, _ = env.ned_to_geodetic(x[state.POS])
             log.log_state(k, t, x, e.accel_body, state.euler_rad(x), state.depth_m(x), lat, lon, state.vel_ned(x))
             log.log_forces(k, t, e.forces)
             log.log_actuators(k, t, None, 0, 0, commanded, applied)
         if k == n:
             break
-        x_next = dynamics.step(t, x, applied, dt_s, params, env)
         if not np.all(np.isfinite(x_next)):
             status = f"non-finite state at t = {t + dt_s:.1f} s"
             break
