@@ -21,6 +21,7 @@ from sitl.hil import codec
 from sitl.hil.ap_status import decode_ap_status, mission_complete
 from sitl.hil.transport import UdpTransport
 from sitl.faults import FaultSchedule, apply_actuator_faults, apply_sensor_faults, fault_rng
+from sitl.throttle import with_count, worth_reporting
 from sitl.sensors import SensorParams, SensorRngs, initial_sensor_state, is_due, sample_sensors
 
 
@@ -222,13 +223,13 @@ class SitlRunner:
 
     # -- helpers -------------------------------------------------------------------------------
     def _warn(self, kind: str, text: str, level: str = "warning") -> None:
-        """Rate-limited by count per kind (first 5, then every 100th): deterministic logs."""
+        """Throttled by count per kind (`sitl.throttle`): deterministic logs."""
         n = self._warn_counts.get(kind, 0) + 1
         self._warn_counts[kind] = n
-        if n <= 5 or n % 100 == 0:
-            suffix = f" (×{n})" if n > 5 else ""
-            self.log.log_event(self._t_s, level, text + suffix)
-            self.warn_fn(text + suffix)
+        if worth_reporting(n):
+            line = with_count(text, n)
+            self.log.log_event(self._t_s, level, line)
+            self.warn_fn(line)
 
     @property
     def sim_time_s(self) -> float:

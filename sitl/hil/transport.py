@@ -10,6 +10,8 @@ import sys
 from dataclasses import dataclass
 from typing import Callable
 
+from sitl.throttle import with_count, worth_reporting
+
 DEFAULT_HOST = "127.0.0.1"
 DEFAULT_PORT = 4560
 MAX_DATAGRAM = 65535
@@ -98,9 +100,9 @@ class UdpTransport:
         src = (source[0], source[1])
         if self.peer is not None and src != self.peer:
             self.foreign += 1
-            if self.foreign <= 5 or self.foreign % 100 == 0:
-                self._warn(f"ignored datagram from {src[0]}:{src[1]}: the HIL peer is {self.peer[0]}:{self.peer[1]}"
-                           + (f" (×{self.foreign})" if self.foreign > 5 else ""))
+            if worth_reporting(self.foreign):
+                self._warn(with_count(f"ignored datagram from {src[0]}:{src[1]}: "
+                                      f"the HIL peer is {self.peer[0]}:{self.peer[1]}", self.foreign))
             return None
         return Datagram(bytes(data), src)
 

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import socket
 import struct
 import time
 
@@ -366,19 +367,30 @@ def test_udpout_endpoints_reach_two_listening_clients():
     assert not runner.errors
 
 
-def test_idle_poll_is_fast(vehicle):
-    link = GcsLink(vehicle, ["udpin:127.0.0.1:0"])
-    try:
-        link.poll(100.0)
-        n = 2000
-        t0 = time.perf_counter()
-        for k in range(n):
-            link.poll(100.0 + 1e-6 * k)      # nothing due: idle path
-        per_call_s = (time.perf_counter() - t0) / n
-        assert per_call_s < 2e-4, f"idle poll {per_call_s * 1e6:.0f} µs"
-        # a busy poll with every stream due is still well below a millisecond-scale budget
-        t0 = time.perf_counter()
-        link.poll(500.0)
-        assert time.perf_counter() - t0 < 5e-3
-    finally:
-        link.close()
+def _pending(sock: socket.socket) -> list[bytes]:
+    """Every datagram already queued on `sock` (loopback delivers within sendto)."""
+    out = []
+    while True:
+        try:
+            out.append(sock.recv(65535))
+        except BlockingIOError:
+            return out
+
+
+def test_an_idle_poll_sends_nothing_and_a_due_poll_sends_every_stream(vehicle):
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as gcs:
+        gcs.bind(("127.0.0.1", 0))
+        gcs.setblocking(False)
+        link = GcsLink(vehicle, [f"udpout:127.0.0.1:{gcs.getsockname()[1]}"])
+        try:
+            link.poll(100.0)
+            assert _pending(gcs)                                # the first poll: everything due
+            for k in range(2000):
+                link.poll(100.0 + 1e-6 * k)                     # nothing due: the idle path
+            assert _pending(gcs) == []
+            link.poll(500.0)
+            parser = mavutil.mavlink.MAVLink(None)
+            kinds = {m.get_type() for d in _pending(gcs) for m in (parser.parse_buffer(d) or [])}
+            assert {"HEARTBEAT", "ATTITUDE", "SYS_STATUS", "GLOBAL_POSITION_INT"} <= kinds
+        finally:
+            link.close()

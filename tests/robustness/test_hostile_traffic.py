@@ -27,6 +27,15 @@ pytestmark = [pytest.mark.udp, pytest.mark.slow]
 HOSTILE_CONTROLS = ([math.nan] * 5, [math.inf, -math.inf, math.inf, -math.inf, math.nan], [1e30, -1e30, 1e30, -1e30, 1e30])
 
 
+# the occurrences printed: the first five, then a 1-2-5 series (docs/robustness.md)
+REPORTED = (1, 2, 3, 4, 5, 10, 20, 50, 100, 200, 500, 1000, 2000, 5000, 10_000, 20_000, 50_000)
+
+
+def reported_of(n: int) -> int:
+    """How many warning lines n occurrences of one kind give."""
+    return sum(1 for k in REPORTED if k <= n)
+
+
 def mav2(sysid: int, compid: int) -> mavlink2.MAVLink:
     m = mavlink2.MAVLink(None, srcSystem=sysid, srcComponent=compid)
     return m
@@ -78,8 +87,11 @@ def test_hostile_traffic_on_the_hil_port_from_a_third_address_does_not_steer_the
     meta = result_meta(log)
     assert meta["status"] == "duration_reached"
     assert int(meta["link_nan_controls"]) == 0 and int(meta["link_clipped_controls"]) == 0
-    # rate-limited: a few warning lines for thousands of hostile datagrams
-    assert len(sim.err) <= 60, sim.err[:20]
+    # throttled by count: a few warning lines for thousands of hostile datagrams, however many
+    # of them the kernel dropped
+    foreign = [e for e in sim.err if e.startswith("auv-sitl: ignored datagram from")]
+    assert 5 <= len(foreign) <= reported_of(len(barrage)), foreign
+    assert len([e for e in sim.err if not e.startswith("progress ")]) <= 25, sim.err[:25]
 
 
 def rogue_autopilot(port: int, n_steps: int, deadline_s: float) -> list[int]:
@@ -128,8 +140,8 @@ def test_nan_inf_and_huge_controls_from_the_peer_are_zeroed_or_clipped_with_rate
     nan_warnings = [e for e in events if e.startswith("NaN in HIL controls")]
     clip_warnings = [e for e in events if e.startswith("HIL controls outside")]
     n_nan, n_clip = n // 3 * 2, n // 3
-    assert len(nan_warnings) == min(n_nan, 5) + n_nan // 100     # the first five, then every 100th
-    assert len(clip_warnings) == min(n_clip, 5) + n_clip // 100
+    assert len(nan_warnings) == reported_of(n_nan)
+    assert len(clip_warnings) == reported_of(n_clip)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -247,4 +259,4 @@ def test_the_hil_transport_keeps_its_first_peer_and_drops_other_addresses_with_r
             got = t.recv(0.5)
         assert got is not None and got.data == b"step"
         assert t.foreign == 250
-        assert len(warnings) == 5 + 2 and warnings[-1].endswith("(×200)")
+        assert len(warnings) == reported_of(250) == 10 and warnings[-1].endswith("(×200)")

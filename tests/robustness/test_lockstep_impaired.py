@@ -48,5 +48,6 @@ def test_impaired_hil_link_logs_the_same_state_as_a_clean_run(procs, tmp_path, c
     assert int(meta["link_tx"]) == 200 + int(meta["link_resends"])
     events = [m["message"] for m in topic_data(log, "/log")]
     resend_warnings = [e for e in events if e.startswith("resent step")]
-    # rate-limited: the first five, then every 100th
-    assert 5 <= len(resend_warnings) <= 5 + int(meta["link_resends"]) // 100
+    # throttled: the first five, then the 10th, 20th, 50th, 100th, … (sitl/throttle.py)
+    assert 5 <= len(resend_warnings) <= 5 + sum(1 for k in (10, 20, 50, 100, 200, 500, 1000)
+                                                if k <= int(meta["link_resends"]))

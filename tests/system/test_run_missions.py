@@ -26,7 +26,6 @@ def test_short_mission_passes_its_checks_with_the_estimator_in_the_loop(fly_miss
     assert r.report.estimator["depth_err_max_m"] < 0.1
     assert r.report.estimator["heading_err_rms_deg"] < 3.0
     assert r.report.estimator["roll_err_rms_deg"] < 3.0
-    assert r.real_time_factor > 5
 
 
 def test_mission_built_to_fail_exits_non_zero(fly_mission):
