@@ -36,7 +36,7 @@ from typing import Any
 from sitl import clock
 from sitl.mission_report import MissionReport, analyse, format_report, merge_checks, trace_from_log
 from sitl.faults import fault_outcome, parse_faults
-from sitl.params import load_vehicle
+from sitl.params import VehicleParams, load_vehicle
 from sitl.sensors import sensor_params_from_mapping
 
 EXIT_CHECK_FAILED = 1
@@ -97,6 +97,21 @@ def load_mission(path: str, max_rpm: float, fin_max_deg: float) -> tuple[str, fl
 
     m = load_event_file(p, max_rpm=max_rpm, fin_max_deg=fin_max_deg)
     return m.kind, m.duration_s, dict(m.checks)
+
+
+def shallow_target_warnings(path: str, params: VehicleParams, autopilot_params: dict[str, float]) -> list[str]:
+    """One line per closed-loop event whose depth target lies inside the depth deadband of the
+    surface: the fins rest at trim there, so a positively buoyant vehicle floats on the surface,
+    its upper rudder out of the water (half the yaw authority; docs/missions.md)."""
+    if Path(path).suffix.lower() == ".plan" or params.buoyancy_n <= params.weight_n:
+        return []
+    from autopilot.events import ClosedLoopEvent, load_event_file
+    from autopilot.params import DEFAULT_SPECS
+
+    db_m = autopilot_params.get("DEPTH_DB_M", next(s.default for s in DEFAULT_SPECS if s.name == "DEPTH_DB_M"))
+    return [f"{path}: t = {e.t_s:g} s: depth_m {e.depth_m:g} is within the depth deadband (DEPTH_DB_M = {db_m:g} m) "
+            f"of the surface: the vehicle ({params.buoyancy_n - params.weight_n:.1f} N buoyant) will float up to the surface"
+            for e in load_event_file(path).events if isinstance(e, ClosedLoopEvent) and e.depth_m < db_m]
 
 
 def parse_key_values(items: list[str], flag: str) -> dict[str, float]:
@@ -182,7 +197,9 @@ def run_mission(a: argparse.Namespace) -> RunOutcome:
     fin_max_deg = math.degrees(min(f.max_deflection_rad for f in params.fins))
     kind, file_duration, file_checks = load_mission(a.mission, params.propeller.max_rpm, fin_max_deg)
     checks = merge_checks(file_checks, parse_key_values(a.check, "--check"))
-    parse_key_values(a.param, "--param")  # syntax only; the autopilot validates names and ranges
+    ap_params = parse_key_values(a.param, "--param")  # syntax only; the autopilot validates names and ranges
+    for line in shallow_target_warnings(a.mission, params, ap_params):
+        print(f"auv-sitl run: warning: {line}", file=sys.stderr)
     parse_faults(a.fault).check_vehicle([math.degrees(f.max_deflection_rad) for f in params.fins])
     duration = a.duration if a.duration is not None else file_duration
     if duration is None:

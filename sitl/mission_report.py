@@ -11,7 +11,8 @@ Checks (defaults below; a mission file overrides them with ``# check: key = valu
 =====================  ========  ============================================================
 key                    default   meaning
 =====================  ========  ============================================================
-settle_s               240       a leg at least this long must settle within this time
+settle_s               240       every judged leg must settle within this time and before it ends
+settle_min_leg_s       60        legs shorter than this are reported, not judged for settling
 depth_tol_m            3.0       settled: |depth error| within this (deadband + 1 m) …
 heading_tol_deg        5.0       … and |heading error| within this …
 settle_hold_s          20        … continuously for this long
@@ -34,6 +35,7 @@ import numpy as np
 
 DEFAULT_CHECKS: dict[str, float] = {
     "settle_s": 240.0,
+    "settle_min_leg_s": 60.0,  # the paper's Table 2 has 20 s legs: transitions, not targets to hold
     "depth_tol_m": 3.0,   # the paper's 2 m deadband + 1 m: inside it the fins rest at trim, the
                           # positively buoyant ETV drifts out, and the P term holds it ~0.5 m past the edge
     "heading_tol_deg": 5.0,
@@ -177,6 +179,7 @@ def analyse(trace: MissionTrace, checks: Mapping[str, float], completed: bool) -
     depth_fail: list[str] = []
     heading_fail: list[str] = []
     longest_settle = 0.0
+    unjudged = 0     # too short to judge, and not settled
     for n_leg, (a, b) in enumerate(bounds):
         tt = t[a:b]
         de, he = depth_err[a:b], heading_err[a:b]
@@ -207,8 +210,10 @@ def analyse(trace: MissionTrace, checks: Mapping[str, float], completed: bool) -
         if not (has_depth or has_heading):
             continue
         if settle is None:
-            if leg.length_s >= c["settle_s"]:
-                settle_fail.append(f"leg {n_leg} never settled in {leg.length_s:.0f} s")
+            if leg.length_s >= c["settle_min_leg_s"]:
+                settle_fail.append(f"leg {n_leg} never settled in its {leg.length_s:.0f} s")
+            else:
+                unjudged += 1
             continue
         longest_settle = max(longest_settle, settle)
         if settle > c["settle_s"]:
@@ -221,7 +226,9 @@ def analyse(trace: MissionTrace, checks: Mapping[str, float], completed: bool) -
     results = [
         CheckResult("settle_s", c["settle_s"], not settle_fail,
                     "; ".join(settle_fail) if settle_fail else
-                    f"every leg long enough settled (slowest {longest_settle:.1f} s)"),
+                    (f"every judged leg settled (slowest {longest_settle:.1f} s); {unjudged} unsettled "
+                     f"leg(s) under {c['settle_min_leg_s']:g} s not judged" if unjudged else
+                     f"every leg settled (slowest {longest_settle:.1f} s)")),
         CheckResult("max_depth_error_m", c["max_depth_error_m"], not depth_fail,
                     "; ".join(depth_fail) if depth_fail else "after settling, depth stayed within bounds"),
         CheckResult("max_heading_error_deg", c["max_heading_error_deg"], not heading_fail,

@@ -60,6 +60,23 @@ def test_legs_split_on_target_changes_and_short_legs_are_not_failed():
     assert r.passed
 
 
+def test_a_leg_shorter_than_settle_s_that_never_settles_fails():
+    # a vehicle stuck at the surface for two 150 s legs (settle_s is 240): nothing tracked
+    t = np.arange(0, 300, 0.1)
+    target = np.where(t < 150, 6.0, 12.0)
+    leg = np.where(t < 150, 0, 1)
+    r = analyse(trace(t, np.full_like(t, 0.1), target, np.zeros_like(t), np.full_like(t, 20.0), leg=leg),
+                {}, completed=True)
+    assert [g.settle_time_s for g in r.legs] == [None, None]
+    settle = next(c for c in r.checks if c.key == "settle_s")
+    assert not settle.passed and "leg 0 never settled in its 150 s" in settle.detail and "leg 1" in settle.detail
+    assert not r.passed
+    # the same legs below settle_min_leg_s are transitions: reported, not judged
+    r_short = analyse(trace(t, np.full_like(t, 0.1), target, np.zeros_like(t), np.full_like(t, 20.0), leg=leg),
+                      {"settle_min_leg_s": 200}, completed=True)
+    assert r_short.passed
+
+
 def test_failing_checks_are_reported_with_the_culprit():
     t = np.arange(0, 400, 0.1)
     depth = 20 + (TOL + 0.5) * np.sin(2 * math.pi * t / 60)    # oscillates beyond the tolerance: never settles
@@ -87,3 +104,17 @@ def test_checks_merge_and_reject_bad_keys():
         merge_checks({"max_rol_deg": 5})
     with pytest.raises(CheckError, match="finite number"):
         merge_checks({"settle_s": float("nan")})
+
+
+def test_targets_inside_the_surface_deadband_are_warned_about(tmp_path):
+    from sitl.launcher import shallow_target_warnings
+    from sitl.params import load_vehicle
+
+    mission = tmp_path / "shallow.csv"
+    mission.write_text("t,rpm,heading_deg,depth_m\n0,880,90,1.5\n60,880,90,10\n120,880,90,0\n")
+    etv = load_vehicle("etv")
+    assert etv.buoyancy_n > etv.weight_n
+    warned = shallow_target_warnings(str(mission), etv, {})
+    assert [w.split(": ")[1] for w in warned] == ["t = 0 s", "t = 120 s"]
+    assert all(str(mission) in w and "DEPTH_DB_M = 2 m" in w for w in warned)
+    assert shallow_target_warnings(str(mission), etv, {"DEPTH_DB_M": 1.0}) == [warned[1].replace("= 2 m", "= 1 m")]
