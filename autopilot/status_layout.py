@@ -1,9 +1,9 @@
 """The ``AP_STATUS`` DEBUG_FLOAT_ARRAY layout (docs/hil.md) and its builder.
 
-Angles in rad, depth in m (+ down). The reserved slots the autopilot uses (docs/autopilot.md):
-48 mission complete (0/1; the simulator stops a run on it), 49 mission state code
-(``MISSION_STATE_CODES``), 50 mission time s (−1 before start), 51 sensor health bits
-(MAV_SYS_STATUS_SENSOR), 52 velocity source (0 rpm model, 1 DVL, 2 truth).
+Angles in rad, depth in m (+ down). Slots 48–52 (docs/hil.md): 48 ``mission_complete`` (0/1; the
+simulator stops a run on it), 49 ``mission_state`` (``MISSION_STATE_CODES``), 50 ``mission_time_s``
+(−1 before start), 51 ``sensor_health`` bits (MAV_SYS_STATUS_SENSOR), 52 ``velocity_source``
+(0 rpm model, 1 DVL, 2 truth); 53–57 are reserved.
 """
 
 from __future__ import annotations
@@ -33,7 +33,8 @@ AP_STATUS_FIELDS: tuple[str, ...] = (
     "fin_port_elevator_cmd_rad", "fin_starboard_elevator_cmd_rad",
     "depth_in_deadband", "heading_in_deadband", "roll_control_active",
     "est_speed_m_s", "target_north_m", "target_east_m", "depth_rate_m_s",
-) + tuple(f"reserved_{i}" for i in range(48, 58))
+    "mission_complete", "mission_state", "mission_time_s", "sensor_health", "velocity_source",
+) + tuple(f"reserved_{i}" for i in range(53, 58))
 
 AP_STATUS_LEN = 58
 FIELD_INDEX: dict[str, int] = {name: i for i, name in enumerate(AP_STATUS_FIELDS)}

@@ -351,8 +351,8 @@ def fault_outcome(log_path: Any) -> FaultOutcome:
             d = orjson.loads(message.data)
             t = float(d.get("t_s", message.log_time * 1e-9))
             mode = int(d.get("mode", -1))
-            health = int(d.get("reserved_51", 0) or 0)
-            vsrc = int(d.get("reserved_52", 0) or 0)
+            health = int(d.get("sensor_health", d.get("reserved_51", 0)) or 0)   # reserved_5x: older logs
+            vsrc = int(d.get("velocity_source", d.get("reserved_52", 0)) or 0)
             if last["mode"] is not None and mode != last["mode"]:
                 lines.append((t, f"autopilot: mode {_MODE_NAMES.get(last['mode'], last['mode'])} → "
                                  f"{_MODE_NAMES.get(mode, mode)}"))

@@ -254,8 +254,7 @@ def analyse(trace: MissionTrace, checks: Mapping[str, float], completed: bool) -
 
 
 _STATE_FIELDS = (("t_s", None), ("depth_m", None), ("euler_rad", "roll"), ("euler_rad", "pitch"), ("euler_rad", "yaw"))
-# slot 48 of AP_STATUS is "mission complete" (docs/hil.md); its field keeps the name reserved_48
-_STATUS_FIELDS = ("target_depth_m", "target_heading_rad", "target_rpm", "mission_item", "reserved_48",
+_STATUS_FIELDS = ("target_depth_m", "target_heading_rad", "target_rpm", "mission_item", "mission_complete",
                   "est_depth_m", "est_roll_rad", "est_yaw_rad")
 
 
@@ -280,6 +279,8 @@ def trace_from_log(path: str | Path) -> MissionTrace:
             states[d["step"]] = tuple(num(d[k] if sub is None else d[k][sub]) for k, sub in _STATE_FIELDS)
         elif topic == "/autopilot/status":
             d = orjson.loads(message.data)  # type: ignore[attr-defined]
+            if "mission_complete" not in d:   # a log written before slots 48-52 had names
+                d["mission_complete"] = d.get("reserved_48")
             status[d["step"]] = tuple(num(d[k]) for k in _STATUS_FIELDS)
 
     scan(path, on_message)

@@ -59,13 +59,14 @@ AP_STATUS_FIELDS: tuple[str, ...] = (
     "target_north_m",
     "target_east_m",
     "depth_rate_m_s",
-) + tuple(f"reserved_{i}" for i in range(48, 58))
+    "mission_complete", "mission_state", "mission_time_s", "sensor_health", "velocity_source",
+) + tuple(f"reserved_{i}" for i in range(53, 58))
 
 AP_STATUS_LEN = 58
 assert len(AP_STATUS_FIELDS) == AP_STATUS_LEN
 
 # Mission-complete flag: the simulator stops with COMPLETED when data[MISSION_COMPLETE_INDEX] ≥ 0.5.
-# Index 48 is the first reserved slot (docs/hil.md); the autopilot sets it to 1 once its mission is done.
+# Slot 48, `mission_complete` (docs/hil.md); the autopilot sets it to 1 once its mission is done.
 MISSION_COMPLETE_INDEX = 48
 FIELD_INDEX: dict[str, int] = {name: i for i, name in enumerate(AP_STATUS_FIELDS)}
 

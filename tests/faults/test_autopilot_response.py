@@ -56,9 +56,9 @@ def test_pressure_loss_marks_unhealthy_once_then_aborts_and_surfaces_with_thrust
     lost = lambda t: NO_BARO if t >= 20.0 else ALL
     replies = fly(v, 40.0, fields=lost)
     by_t = {round(i * 0.1, 1): status(r) for i, r in enumerate(replies)}
-    assert int(by_t[19.9]["reserved_51"]) & SENSOR_ABS_PRESSURE
-    assert not int(by_t[21.5]["reserved_51"]) & SENSOR_ABS_PRESSURE   # > 1 s without pressure
-    assert int(by_t[20.9]["reserved_51"]) & SENSOR_ABS_PRESSURE       # within SENS_LOSS_S still healthy
+    assert int(by_t[19.9]["sensor_health"]) & SENSOR_ABS_PRESSURE
+    assert not int(by_t[21.5]["sensor_health"]) & SENSOR_ABS_PRESSURE   # > 1 s without pressure
+    assert int(by_t[20.9]["sensor_health"]) & SENSOR_ABS_PRESSURE       # within SENS_LOSS_S still healthy
     assert by_t[24.8]["mode"] == MODE_AUTO and by_t[24.8]["rpm_cmd"] == 880.0
     assert by_t[25.2]["mode"] == MODE_SURFACE                           # > 5 s after the last reading
     assert by_t[39.9]["mode"] == MODE_SURFACE and by_t[39.9]["rpm_cmd"] == 0.0
@@ -76,7 +76,7 @@ def test_a_short_pressure_gap_is_reported_but_does_not_abort():
     assert status(replies[-1])["mode"] == MODE_AUTO and not v.depth_abort
     assert sum("pressure sensor lost" in t for t in texts) == 1
     assert sum("pressure sensor restored" in t for t in texts) == 1
-    assert int(status(replies[-1])["reserved_51"]) & SENSOR_ABS_PRESSURE
+    assert int(status(replies[-1])["sensor_health"]) & SENSOR_ABS_PRESSURE
 
 
 def test_depth_loss_abort_can_be_turned_off():

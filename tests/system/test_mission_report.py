@@ -118,3 +118,21 @@ def test_targets_inside_the_surface_deadband_are_warned_about(tmp_path):
     assert [w.split(": ")[1] for w in warned] == ["t = 0 s", "t = 120 s"]
     assert all(str(mission) in w and "DEPTH_DB_M = 2 m" in w for w in warned)
     assert shallow_target_warnings(str(mission), etv, {"DEPTH_DB_M": 1.0}) == [warned[1].replace("= 2 m", "= 1 m")]
+
+
+@pytest.mark.parametrize("complete_field", ["mission_complete", "reserved_48"])   # reserved_48: older logs
+def test_trace_from_log_reads_the_mission_complete_slot_under_either_name(tmp_path, complete_field):
+    from sitl import state as st
+    from sitl.log.writer import RunLog
+    from sitl.mission_report import trace_from_log
+
+    path = tmp_path / f"{complete_field}.mcap"
+    log = RunLog(path, metadata={})
+    x = st.make_state(pos_ned_m=(0.0, 0.0, 5.0))
+    for k in range(5):
+        log.log_state(k, 0.1 * k, x, np.zeros(6), st.euler_rad(x), 5.0, 0.0, 0.0, np.zeros(3))
+        log.log_autopilot_status(k, 0.1 * k, {
+            "target_depth_m": 5.0, "target_heading_rad": 0.0, "target_rpm": 880.0, "mission_item": 0.0,
+            complete_field: 1.0 if k >= 3 else 0.0, "est_depth_m": 5.0, "est_roll_rad": 0.0, "est_yaw_rad": 0.0})
+    log.close({"status": "completed"})
+    assert trace_from_log(path).complete.tolist() == [0.0, 0.0, 0.0, 1.0, 1.0]
