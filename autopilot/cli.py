@@ -1,7 +1,7 @@
 """``auv-autopilot`` / ``python -m autopilot``: the autopilot process.
 
     python -m autopilot --hil udp:127.0.0.1:4560 --mission FILE(.csv|.plan) --auto-arm \\
-        --max-rpm R --fin-max-deg D [--truth] [--param NAME=VALUE ...] [--gcs ENDPOINT ...]
+        --max-rpm R --fin-max-deg D [--truth] [--param-file FILE ...] [--param NAME=VALUE ...] [--gcs ENDPOINT ...]
 
 Bad flags, files and parameters give one line on stderr and exit code 2.
 """
@@ -18,7 +18,7 @@ from autopilot.gcs.plan import PlanError, load_plan
 from autopilot.gcs.transport import DEFAULT_ENDPOINTS, EndpointError, parse_endpoint
 from autopilot.gcs.waypoints import MissionItem, MissionItemError, validate_mission
 from autopilot.hil_link import DEFAULT_HIL, HilAddressError, HilSocket, parse_address
-from autopilot.params import DEFAULT_SPECS, ParamError, ParameterStore, parse_assignment
+from autopilot.params import DEFAULT_SPECS, ParamError, ParameterStore, load_param_file, parse_assignment
 
 EXIT_USAGE = 2
 PROG = "autopilot"
@@ -75,8 +75,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--fin-max-deg", type=_positive, metavar="D",
                    help="vehicle max fin deflection, deg (FIN_MAX_DEG)")
     p.add_argument("--truth", action="store_true", help="estimate = simulator truth (EST_TRUTH=1)")
+    p.add_argument("--param-file", action="append", default=[], metavar="FILE",
+                   help="parameter file, NAME VALUE per line (MAVProxy 'param save' / ArduPilot .parm; "
+                        "repeatable, applied in order, before --param)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
-                   help="set a parameter (repeatable); see --list-params")
+                   help="set a parameter (repeatable; wins over --param-file); see --list-params")
     p.add_argument("--duration", type=_positive, metavar="S",
                    help="mission length from t=0, s (overrides the file's duration_s)")
     p.add_argument("--origin", type=_origin, metavar="LAT,LON",
@@ -114,6 +117,8 @@ def configure(argv: Sequence[str]) -> tuple[argparse.Namespace, ParameterStore, 
     parse_address(args.hil)
     args.gcs = gcs_endpoints(args.gcs)
     overrides: dict[str, float] = {}
+    for path in args.param_file:
+        overrides.update(load_param_file(path, DEFAULT_SPECS))
     for text in args.param:
         name, value = parse_assignment(text)
         overrides[name] = value

@@ -130,6 +130,38 @@ def parse_assignment(text: str) -> tuple[str, float]:
     return name, value
 
 
+def load_param_file(path: str, specs: Sequence[ParamSpec]) -> dict[str, float]:
+    """Read a parameter file: one ``NAME VALUE`` (or ``NAME,VALUE``, Mission Planner's form) per
+    line, ``#`` comments and blank lines ignored: the format MAVProxy's ``param save`` and
+    ArduPilot's ``.parm`` files use; QGroundControl's ``SYSID COMPID NAME VALUE TYPE`` lines are
+    read too. Each name and value is checked against ``specs``; any error is one ParamError line
+    naming the file and line."""
+    try:
+        with open(path, encoding="utf-8") as f:
+            lines = f.read().splitlines()
+    except FileNotFoundError:
+        raise ParamError(f"{path}: parameter file not found") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ParamError(f"{path}: cannot read parameter file: {exc}") from None
+    check = ParameterStore(specs)
+    out: dict[str, float] = {}
+    for lineno, line in enumerate(lines, start=1):
+        text = line.split("#", 1)[0].strip()
+        if not text:
+            continue
+        fields = text.replace(",", " ").split()
+        if len(fields) == 5 and fields[0].isdigit() and fields[1].isdigit() and fields[4].isdigit():
+            fields = fields[2:4]                        # QGroundControl: sysid compid name value type
+        if len(fields) != 2:
+            raise ParamError(f"{path}:{lineno}: expected NAME VALUE, got {text!r}")
+        name, raw = fields
+        try:
+            out[name] = check.set(name, raw)  # type: ignore[arg-type]  # set() parses and checks
+        except ParamError as exc:
+            raise ParamError(f"{path}:{lineno}: {exc}") from None
+    return out
+
+
 _S = ParamSpec
 DEFAULT_SPECS: tuple[ParamSpec, ...] = (
     # Paper Table 3 gains; interpretation in docs/autopilot.md (fin deg per unit of error).

@@ -36,7 +36,7 @@ from typing import Any
 from sitl import clock
 from sitl.mission_report import MissionReport, analyse, format_report, merge_checks, trace_from_log
 from sitl.faults import fault_outcome, parse_faults
-from sitl.params import VehicleParams, load_vehicle
+from sitl.params import VehicleParams, load_vehicle, vehicle_path
 from sitl.sensors import sensor_params_from_mapping
 
 EXIT_CHECK_FAILED = 1
@@ -99,6 +99,13 @@ def load_mission(path: str, max_rpm: float, fin_max_deg: float) -> tuple[str, fl
     return m.kind, m.duration_s, dict(m.checks)
 
 
+def autopilot_param_files(vehicle: str, extra: list[str], use_vehicle_file: bool = True) -> list[Path]:
+    """The autopilot's parameter files, in the order applied: the vehicle's own gains (``NAME.parm``
+    beside its TOML, as ArduPilot SITL keeps default parameters per frame), then ``--param-file``."""
+    own = vehicle_path(vehicle).with_suffix(".parm")
+    return ([own] if use_vehicle_file and own.is_file() else []) + [Path(f) for f in extra]
+
+
 def shallow_target_warnings(path: str, params: VehicleParams, autopilot_params: dict[str, float]) -> list[str]:
     """One line per closed-loop event whose depth target lies inside the depth deadband of the
     surface: the fins rest at trim there, so a positively buoyant vehicle floats on the surface,
@@ -152,6 +159,8 @@ def _autopilot_command(a: argparse.Namespace, hil: str, params: Any) -> list[str
         cmd.append("--truth")
     if a.duration is not None:
         cmd += ["--duration", repr(a.duration)]
+    for f in a.param_files:
+        cmd += ["--param-file", str(f)]
     for p in a.param:
         cmd += ["--param", p]
     for g in a.gcs:
@@ -197,7 +206,13 @@ def run_mission(a: argparse.Namespace) -> RunOutcome:
     fin_max_deg = math.degrees(min(f.max_deflection_rad for f in params.fins))
     kind, file_duration, file_checks = load_mission(a.mission, params.propeller.max_rpm, fin_max_deg)
     checks = merge_checks(file_checks, parse_key_values(a.check, "--check"))
-    ap_params = parse_key_values(a.param, "--param")  # syntax only; the autopilot validates names and ranges
+    a.param_files = autopilot_param_files(a.vehicle, a.param_file, use_vehicle_file=not a.no_vehicle_params)
+    from autopilot.params import DEFAULT_SPECS, load_param_file
+
+    ap_params: dict[str, float] = {}
+    for f in a.param_files:
+        ap_params.update(load_param_file(str(f), DEFAULT_SPECS))
+    ap_params.update(parse_key_values(a.param, "--param"))  # syntax only; the autopilot validates names and ranges
     for line in shallow_target_warnings(a.mission, params, ap_params):
         print(f"auv-sitl run: warning: {line}", file=sys.stderr)
     parse_faults(a.fault).check_vehicle([math.degrees(f.max_deflection_rad) for f in params.fins])
@@ -316,6 +331,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--noise", choices=("on", "off"), default="on")
     p.add_argument("--check", action="append", default=[], metavar="KEY=VALUE",
                    help="override a mission check (repeatable; see docs/missions.md)")
+    p.add_argument("--param-file", action="append", default=[], metavar="FILE",
+                   help="autopilot parameter file, NAME VALUE per line (repeatable; after the vehicle's own "
+                        "VEHICLE.parm, before --param)")
+    p.add_argument("--no-vehicle-params", action="store_true",
+                   help="do not load the vehicle's own autopilot gains (VEHICLE.parm beside its TOML)")
     p.add_argument("--param", action="append", default=[], metavar="NAME=VALUE",
                    help="set an autopilot parameter (repeatable; python -m autopilot --list-params)")
     p.add_argument("--gcs", action="append", default=[], metavar="ENDPOINT",
@@ -363,6 +383,8 @@ def run(a: argparse.Namespace) -> int:
     print(f"mission: {a.mission} on {a.vehicle} "
           f"({'lockstep' if a.speed is None else f'real time ×{a.speed:g}'}, noise {a.noise}, seed {a.seed}"
           f"{', truth estimate' if a.truth else ''})")
+    if a.param_files:
+        print(f"params:  {', '.join(str(f) for f in a.param_files)}")
     print(f"result:  {o.status}{': ' + o.reason if o.reason else ''}")
     print(f"time:    {o.sim_time_s:.1f} s simulated in {o.wall_time_s:.1f} s wall (×{o.real_time_factor:.1f} real time)")
     if o.faults:
