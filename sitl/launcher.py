@@ -168,18 +168,28 @@ def _autopilot_command(a: argparse.Namespace, hil: str, params: Any) -> list[str
     return cmd
 
 
-class _Progress:
-    """A tqdm bar on simulated seconds, fed by the simulator's ``progress T`` lines."""
+PROGRESS_LINE_EVERY_S = 10.0   # wall seconds between plain progress lines (stderr not a terminal)
 
-    def __init__(self, total_s: float, enabled: bool) -> None:
-        self.enabled = enabled
+
+class _Progress:
+    """Progress on simulated seconds, fed by the simulator's ``progress T`` lines: a tqdm bar on a
+    terminal (``mode="bar"``); plain lines at most every ``PROGRESS_LINE_EVERY_S`` wall seconds
+    when stderr is a file or a CI log (``mode="lines"``), so a short run prints none; nothing
+    for ``mode="off"``."""
+
+    def __init__(self, total_s: float, mode: str, out=None, wall_s=clock.monotonic) -> None:
+        self.mode = mode
+        self.total_s = total_s
+        self.out = out if out is not None else sys.stderr
+        self.wall_s = wall_s
         self.bar = None
-        if enabled:
+        if mode == "bar":
             from tqdm import tqdm
 
-            self.bar = tqdm(total=round(total_s), unit="sim s", dynamic_ncols=True, leave=False, file=sys.stderr)
+            self.bar = tqdm(total=round(total_s), unit="sim s", dynamic_ncols=True, leave=False, file=self.out)
         self.t_s = 0.0
         self.lines: list[str] = []
+        self._wall0 = self._last_line = wall_s()
 
     def feed(self, stream) -> None:
         for line in stream:
@@ -188,15 +198,33 @@ class _Progress:
                     t = float(line[len(PROGRESS_PREFIX):])
                 except ValueError:
                     continue
+                self.t_s = t
                 if self.bar is not None:
                     self.bar.update(max(0, round(t) - self.bar.n))
-                self.t_s = t
+                elif self.mode == "lines":
+                    self._line(t)
             else:
                 self.lines.append(line.rstrip("\n"))
+
+    def _line(self, t_s: float) -> None:
+        now = self.wall_s()
+        if now - self._last_line < PROGRESS_LINE_EVERY_S:
+            return
+        self._last_line = now
+        elapsed = now - self._wall0
+        rate = f", ×{t_s / elapsed:.0f} real time" if elapsed > 0 else ""
+        pct = f" ({100.0 * t_s / self.total_s:.0f} %)" if self.total_s > 0 else ""
+        print(f"auv-sitl run: {t_s:.0f} of {self.total_s:.0f} s simulated{pct} in {elapsed:.0f} s{rate}",
+              file=self.out, flush=True)
 
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+
+
+def progress_mode(no_progress: bool, stderr_is_terminal: bool) -> str:
+    """``off`` with --no-progress, else a bar on a terminal and plain lines elsewhere (CI logs)."""
+    return "off" if no_progress else ("bar" if stderr_is_terminal else "lines")
 
 
 def run_mission(a: argparse.Namespace) -> RunOutcome:
@@ -236,7 +264,7 @@ def run_mission(a: argparse.Namespace) -> RunOutcome:
                            text=True, env=env)
     ap = subprocess.Popen(_autopilot_command(a, hil, params), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                           text=True, env=env)
-    progress = _Progress(sim_duration, enabled=not a.no_progress and sys.stderr.isatty())
+    progress = _Progress(sim_duration, progress_mode(a.no_progress, sys.stderr.isatty()))
     ap_lines: list[str] = []
     sim_err: list[str] = []
     readers = [threading.Thread(target=progress.feed, args=(sim.stdout,), daemon=True),
@@ -352,7 +380,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "e.g. fin_stuck:port_elevator=5@120, prop_lost@200, dropout:pressure@100-160")
     p.add_argument("--log", help="MCAP log path (default logs/<UTC>_<mission>_<vehicle>.mcap)")
     p.add_argument("--summary-json", help="also write the outcome as JSON to this path")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar (on a terminal) or progress lines (elsewhere, every 10 s of wall time)")
     p.add_argument("--verbose", action="store_true", help="echo the autopilot's messages")
 
 
