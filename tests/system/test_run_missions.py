@@ -67,3 +67,26 @@ def test_ctrl_c_stops_both_processes_and_leaves_a_readable_log(tmp_path):
     # no stray processes: both children have exited
     ps = subprocess.run(["pgrep", "-f", str(log)], capture_output=True, text=True)
     assert ps.stdout.strip() == ""
+
+
+REPO_MISSIONS = Path(__file__).parent.parent.parent / "missions"
+
+
+def test_remus100_flies_its_mission_with_its_own_gains(fly_mission):
+    """REMUS 100 is open-loop unstable in sway-yaw (docs/validation.md §3); the gains beside its
+    vehicle file (sitl/vehicles/remus100.parm) hold it: every leg settles, heading and roll stay
+    small, the estimator tracks the truth."""
+    r = fly_mission(REPO_MISSIONS / "remus100_dive_turn.csv", vehicle="remus100")
+    assert r.passed, r.summary()
+    assert [round(g.depth_m) for g in r.report.legs] == [10, 15, 10]
+    for leg in r.report.legs:
+        assert leg.settle_time_s is not None and leg.settle_time_s < 120
+        assert leg.heading_err_rms_deg < 3.0
+        assert leg.roll_max_deg < 12.0       # the surface start peaks at 11°; 5° once submerged
+    assert r.report.estimator["heading_err_rms_deg"] < 3.0
+
+
+def test_remus100_with_the_etv_gains_spins_and_fails(fly_mission):
+    r = fly_mission(REPO_MISSIONS / "remus100_dive_turn.csv", vehicle="remus100", extra_args=["--no-vehicle-params"])
+    assert r.exit_code == 1
+    assert any(leg.heading_err_rms_deg > 30.0 for leg in r.report.legs)
