@@ -83,6 +83,9 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
         return int(s.getsockname()[1])
 
 
+LOITER_COMMANDS = (17, 18, 19)   # MAV_CMD_NAV_LOITER_UNLIM, _TURNS, _TIME: the heading target circles
+
+
 def load_mission(path: str, max_rpm: float, fin_max_deg: float) -> tuple[str, float | None, dict[str, float]]:
     """(kind, duration_s, checks) of a mission file; raises ValueError with a one-line message."""
     p = Path(path)
@@ -97,6 +100,14 @@ def load_mission(path: str, max_rpm: float, fin_max_deg: float) -> tuple[str, fl
 
     m = load_event_file(p, max_rpm=max_rpm, fin_max_deg=fin_max_deg)
     return m.kind, m.duration_s, dict(m.checks)
+
+
+def loiter_items(path: str) -> frozenset[int]:
+    """Sequence numbers of a .plan's loiter items: the report judges their depth, not their
+    heading (the line-of-sight target goes round the circle)."""
+    from autopilot.gcs.plan import load_plan
+
+    return frozenset(it.seq for it in load_plan(path).items if it.command in LOITER_COMMANDS)
 
 
 def autopilot_param_files(vehicle: str, extra: list[str], use_vehicle_file: bool = True) -> list[Path]:
@@ -326,7 +337,8 @@ def run_mission(a: argparse.Namespace) -> RunOutcome:
     sim_time = float(result.get("t_end_s", progress.t_s))
     report = None
     try:
-        report = analyse(trace_from_log(log_path), checks, completed=(status == "completed"))
+        report = analyse(trace_from_log(log_path), checks, completed=(status == "completed"),
+                         heading_free_items=loiter_items(a.mission) if kind == "plan" else ())
     except ValueError as e:
         reason = f"{reason}; {e}" if reason else str(e)
     if sim_rc not in (0,):

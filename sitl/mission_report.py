@@ -27,7 +27,7 @@ require_complete       1         the autopilot must report the mission complete 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Collection, Mapping
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -100,6 +100,7 @@ class LegReport:
     heading_err_rms_deg: float
     heading_err_max_deg: float
     roll_max_deg: float
+    heading_judged: bool = True      # False: a loiter (the heading target circles): depth only
 
     @property
     def length_s(self) -> float:
@@ -146,17 +147,20 @@ def _settle_index(ok: np.ndarray, t: np.ndarray, hold_s: float) -> int | None:
     return None
 
 
-def analyse(trace: MissionTrace, checks: Mapping[str, float], completed: bool) -> MissionReport:
-    """Legs, statistics and check results of one run."""
+def analyse(trace: MissionTrace, checks: Mapping[str, float], completed: bool,
+            heading_free_items: Collection[int] = ()) -> MissionReport:
+    """Legs, statistics and check results of one run. Legs of the mission items in
+    ``heading_free_items`` (loiters) are judged on depth only; their heading error is reported."""
     c = merge_checks(checks)
     t = trace.t_s
     depth_err = trace.depth_m - trace.target_depth_m
     heading_err = _wrap_deg(np.degrees(trace.yaw_rad - trace.target_heading_rad))
     roll_deg = np.degrees(trace.roll_rad)
 
-    # a leg is a run of steps with the same mission item and the same targets
-    key = np.stack([trace.leg, np.nan_to_num(trace.target_depth_m, nan=-1e9),
-                    np.nan_to_num(trace.target_heading_rad, nan=-1e9), trace.target_rpm], axis=1)
+    # a leg is a run of steps with the same mission item, depth target and rpm; not the heading
+    # target: on a waypoint item it is the line-of-sight heading, which moves every step (an event
+    # file's rows are items of their own, so a new heading there is a new item anyway)
+    key = np.stack([trace.leg, np.nan_to_num(trace.target_depth_m, nan=-1e9), trace.target_rpm], axis=1)
     active = trace.leg >= 0
     bounds: list[tuple[int, int]] = []
     start = None
@@ -185,12 +189,13 @@ def analyse(trace: MissionTrace, checks: Mapping[str, float], completed: bool) -
         de, he = depth_err[a:b], heading_err[a:b]
         has_depth = bool(np.all(np.isfinite(de)))
         has_heading = bool(np.all(np.isfinite(he)))
+        heading_judged = has_heading and int(trace.leg[a]) not in heading_free_items
         ok = np.ones(b - a, dtype=bool)
         if has_depth:
             ok &= np.abs(de) <= c["depth_tol_m"]
-        if has_heading:
+        if heading_judged:
             ok &= np.abs(he) <= c["heading_tol_deg"]
-        s = _settle_index(ok, tt, c["settle_hold_s"]) if (has_depth or has_heading) else None
+        s = _settle_index(ok, tt, c["settle_hold_s"]) if (has_depth or heading_judged) else None
         settle = float(tt[s] - tt[0]) if s is not None else None
         after = slice(s, None) if s is not None else slice(None)
         de_a = de[after] if has_depth else np.array([np.nan])
@@ -205,9 +210,10 @@ def analyse(trace: MissionTrace, checks: Mapping[str, float], completed: bool) -
             depth_err_max_m=float(np.max(np.abs(de_a))),
             heading_err_rms_deg=float(np.sqrt(np.mean(he_a**2))), heading_err_max_deg=float(np.max(np.abs(he_a))),
             roll_max_deg=float(np.max(np.abs(roll_deg[a:b]))),
+            heading_judged=heading_judged,
         )
         legs.append(leg)
-        if not (has_depth or has_heading):
+        if not (has_depth or heading_judged):
             continue
         if settle is None:
             if leg.length_s >= c["settle_min_leg_s"]:
@@ -220,7 +226,7 @@ def analyse(trace: MissionTrace, checks: Mapping[str, float], completed: bool) -
             settle_fail.append(f"leg {n_leg} settled after {settle:.1f} s")
         if has_depth and leg.depth_err_max_m > c["max_depth_error_m"]:
             depth_fail.append(f"leg {n_leg}: {leg.depth_err_max_m:.2f} m")
-        if has_heading and leg.heading_err_max_deg > c["max_heading_error_deg"]:
+        if heading_judged and leg.heading_err_max_deg > c["max_heading_error_deg"]:
             heading_fail.append(f"leg {n_leg}: {leg.heading_err_max_deg:.1f}°")
 
     results = [
@@ -304,7 +310,10 @@ def format_report(r: MissionReport) -> str:
         lines.append(
             f"  {g.index:3d}  {g.t_start_s:8.1f}  {g.length_s:8.1f}  {g.rpm:5.0f}  {g.heading_deg:8.1f}  {g.depth_m:7.1f}  {settle}"
             f"   {g.depth_err_mean_m:+6.2f} / {g.depth_err_rms_m:5.2f} / {g.depth_err_max_m:5.2f}"
-            f"        {g.heading_err_rms_deg:5.1f} / {g.heading_err_max_deg:5.1f}      {g.roll_max_deg:6.1f}")
+            f"      {'*' if not g.heading_judged else ' '} {g.heading_err_rms_deg:5.1f} / {g.heading_err_max_deg:5.1f}"
+            f"      {g.roll_max_deg:6.1f}")
+    if any(not g.heading_judged for g in r.legs):
+        lines.append("    * loiter: judged on depth only (the heading target goes round the circle)")
     if r.estimator:
         e = r.estimator
         lines.append(f"estimator: depth error max {e['depth_err_max_m']:.3f} m, heading error rms "

@@ -128,7 +128,7 @@ def plan_to_json(items: Sequence[MissionItem], home_lat_deg: float = 0.0, home_l
             "type": "SimpleItem", "autoContinue": bool(it.autocontinue), "command": it.command,
             "doJumpId": n, "frame": _INT_TO_FLOAT_FRAME.get(it.frame, it.frame),
             "params": [_json_num(it.param1), _json_num(it.param2), _json_num(it.param3), _json_num(it.param4),
-                       it.x * 1e-7, it.y * 1e-7, it.z],
+                       round(it.x * 1e-7, 7), round(it.y * 1e-7, 7), it.z],   # degE7: 7 decimals exact
         })
     return {
         "fileType": "Plan", "version": 1, "groundStation": "auv-sitl",

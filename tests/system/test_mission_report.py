@@ -5,7 +5,7 @@ import math
 import numpy as np
 import pytest
 
-from sitl.mission_report import DEFAULT_CHECKS, CheckError, MissionTrace, analyse, merge_checks
+from sitl.mission_report import DEFAULT_CHECKS, CheckError, MissionTrace, analyse, format_report, merge_checks
 
 TOL = DEFAULT_CHECKS["depth_tol_m"]
 
@@ -136,3 +136,31 @@ def test_trace_from_log_reads_the_mission_complete_slot_under_either_name(tmp_pa
             complete_field: 1.0 if k >= 3 else 0.0, "est_depth_m": 5.0, "est_roll_rad": 0.0, "est_yaw_rad": 0.0})
     log.close({"status": "completed"})
     assert trace_from_log(path).complete.tolist() == [0.0, 0.0, 0.0, 1.0, 1.0]
+
+
+def test_a_moving_heading_target_within_one_item_is_one_leg():
+    # a waypoint item: line-of-sight guidance changes the heading target every step
+    t = np.arange(0, 300, 0.1)
+    target_heading = 90.0 + 20.0 * np.sin(2 * math.pi * t / 100)
+    leg = np.where(t < 150, 0, 1)
+    r = analyse(trace(t, np.full_like(t, 10.0), np.full_like(t, 10.0), target_heading + 1.0, target_heading, leg=leg),
+                {}, completed=True)
+    assert [(g.index, g.t_start_s) for g in r.legs] == [(0, 0.0), (1, 150.0)]
+    assert all(g.heading_err_max_deg == pytest.approx(1.0) for g in r.legs)
+    assert r.passed
+
+
+def test_a_loiter_item_is_judged_on_depth_only():
+    # item 1 circles: its heading error stays large, its depth is held
+    t = np.arange(0, 400, 0.1)
+    leg = np.where(t < 200, 0, 1)
+    target_heading = np.where(t < 200, 90.0, (90.0 + 6.0 * (t - 200)) % 360.0)
+    yaw = np.where(t < 200, 90.0, target_heading - 40.0)
+    tr = trace(t, np.full_like(t, 10.0), np.full_like(t, 10.0), yaw, target_heading, leg=leg)
+    judged_everywhere = analyse(tr, {}, completed=True)
+    assert judged_everywhere.legs[1].settle_time_s is None and not judged_everywhere.passed
+    r = analyse(tr, {}, completed=True, heading_free_items={1})
+    assert [g.heading_judged for g in r.legs] == [True, False]
+    assert r.legs[1].settle_time_s == 0.0 and r.legs[1].heading_err_rms_deg == pytest.approx(40.0)
+    assert r.passed
+    assert "* loiter: judged on depth only" in format_report(r)

@@ -90,3 +90,17 @@ def test_remus100_with_the_etv_gains_spins_and_fails(fly_mission):
     r = fly_mission(REPO_MISSIONS / "remus100_dive_turn.csv", vehicle="remus100", extra_args=["--no-vehicle-params"])
     assert r.exit_code == 1
     assert any(leg.heading_err_rms_deg > 30.0 for leg in r.report.legs)
+
+
+def test_the_shipped_plan_is_reported_one_leg_per_mission_item(fly_mission):
+    """missions/box_survey.plan: five waypoints, a 60 s loiter, return to launch, surface."""
+    r = fly_mission(REPO_MISSIONS / "box_survey.plan")
+    assert r.passed, r.summary()
+    assert r.status == "completed"
+    legs = r.report.legs
+    assert [round(g.depth_m) for g in legs] == [10, 10, 15, 15, 10, 10, 10, 0]
+    assert [g.heading_judged for g in legs] == [True] * 5 + [False, True, True]    # item 5 is the loiter
+    assert legs[5].length_s == pytest.approx(60.0, abs=0.2)
+    for g in legs[:5]:                          # line-of-sight legs track their moving heading target
+        assert g.settle_time_s is not None and g.heading_err_rms_deg < 5.0
+    assert legs[-1].rpm == 300                  # NAV_LAND surfaces at SURF_RPM
