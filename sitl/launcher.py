@@ -83,7 +83,8 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
         return int(s.getsockname()[1])
 
 
-LOITER_COMMANDS = (17, 18, 19)   # MAV_CMD_NAV_LOITER_UNLIM, _TURNS, _TIME: the heading target circles
+# MAV_CMD_NAV_LOITER_UNLIM, _TURNS, _TIME: the heading target circles, the report judges their depth only
+LOITER_COMMANDS = (17, 18, 19)
 
 
 def load_mission(path: str, max_rpm: float, fin_max_deg: float) -> tuple[str, float | None, dict[str, float]]:
@@ -103,8 +104,7 @@ def load_mission(path: str, max_rpm: float, fin_max_deg: float) -> tuple[str, fl
 
 
 def loiter_items(path: str) -> frozenset[int]:
-    """Sequence numbers of a .plan's loiter items: the report judges their depth, not their
-    heading (the line-of-sight target goes round the circle)."""
+    """Sequence numbers of a .plan's loiter items (``LOITER_COMMANDS``)."""
     from autopilot.gcs.plan import load_plan
 
     return frozenset(it.seq for it in load_plan(path).items if it.command in LOITER_COMMANDS)
@@ -338,7 +338,8 @@ def run_mission(a: argparse.Namespace) -> RunOutcome:
     report = None
     try:
         report = analyse(trace_from_log(log_path), checks, completed=(status == "completed"),
-                         heading_free_items=loiter_items(a.mission) if kind == "plan" else ())
+                         heading_free_items=loiter_items(a.mission) if kind == "plan" else (),
+                         goal_driven=(kind == "plan"))
     except ValueError as e:
         reason = f"{reason}; {e}" if reason else str(e)
     if sim_rc not in (0,):

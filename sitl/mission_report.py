@@ -100,7 +100,7 @@ class LegReport:
     heading_err_rms_deg: float
     heading_err_max_deg: float
     roll_max_deg: float
-    heading_judged: bool = True      # False: a loiter (the heading target circles): depth only
+    heading_judged: bool = True      # False: a loiter or surfacing item, judged on depth only
 
     @property
     def length_s(self) -> float:
@@ -147,10 +147,24 @@ def _settle_index(ok: np.ndarray, t: np.ndarray, hold_s: float) -> int | None:
     return None
 
 
+def _final_run_start(ok: np.ndarray) -> int | None:
+    """Start of the run of True values that ends ``ok``; None if ``ok`` ends False."""
+    if len(ok) == 0 or not ok[-1]:
+        return None
+    false = np.flatnonzero(~ok)
+    return int(false[-1]) + 1 if len(false) else 0
+
+
 def analyse(trace: MissionTrace, checks: Mapping[str, float], completed: bool,
-            heading_free_items: Collection[int] = ()) -> MissionReport:
+            heading_free_items: Collection[int] = (), goal_driven: bool = False) -> MissionReport:
     """Legs, statistics and check results of one run. Legs of the mission items in
-    ``heading_free_items`` (loiters) are judged on depth only; their heading error is reported."""
+    ``heading_free_items`` (loiters, surfacing) are judged on depth only; their heading error is reported.
+    ``goal_driven``: items end when their goal is reached (a waypoint mission), so a leg that the
+    autopilot left for the next item, or for mission complete, inside the tolerances counts as
+    settled from where it last entered them, even if that was less than ``settle_hold_s`` ago; and
+    a leg with a depth target of exactly 0 is surfacing (a waypoint's altitude 0 means "the
+    current depth", so only surfacing targets the surface), judged on depth only: its heading is
+    held only as far as the surfacing rpm allows."""
     c = merge_checks(checks)
     t = trace.t_s
     depth_err = trace.depth_m - trace.target_depth_m
@@ -189,13 +203,17 @@ def analyse(trace: MissionTrace, checks: Mapping[str, float], completed: bool,
         de, he = depth_err[a:b], heading_err[a:b]
         has_depth = bool(np.all(np.isfinite(de)))
         has_heading = bool(np.all(np.isfinite(he)))
-        heading_judged = has_heading and int(trace.leg[a]) not in heading_free_items
+        surfacing = goal_driven and has_depth and bool(np.all(trace.target_depth_m[a:b] == 0.0))
+        heading_judged = has_heading and not surfacing and int(trace.leg[a]) not in heading_free_items
         ok = np.ones(b - a, dtype=bool)
         if has_depth:
             ok &= np.abs(de) <= c["depth_tol_m"]
         if heading_judged:
             ok &= np.abs(he) <= c["heading_tol_deg"]
         s = _settle_index(ok, tt, c["settle_hold_s"]) if (has_depth or heading_judged) else None
+        if s is None and goal_driven and (has_depth or heading_judged) and b < len(t) \
+                and (trace.leg[b] != trace.leg[a] or trace.complete[b] >= 0.5):
+            s = _final_run_start(ok)                # the item was achieved: the autopilot moved on
         settle = float(tt[s] - tt[0]) if s is not None else None
         after = slice(s, None) if s is not None else slice(None)
         de_a = de[after] if has_depth else np.array([np.nan])
@@ -313,7 +331,8 @@ def format_report(r: MissionReport) -> str:
             f"      {'*' if not g.heading_judged else ' '} {g.heading_err_rms_deg:5.1f} / {g.heading_err_max_deg:5.1f}"
             f"      {g.roll_max_deg:6.1f}")
     if any(not g.heading_judged for g in r.legs):
-        lines.append("    * loiter: judged on depth only (the heading target goes round the circle)")
+        lines.append("    * judged on depth only: a loiter (the heading target goes round the circle) or surfacing "
+                     "(heading held only as far as its rpm allows)")
     if r.estimator:
         e = r.estimator
         lines.append(f"estimator: depth error max {e['depth_err_max_m']:.3f} m, heading error rms "

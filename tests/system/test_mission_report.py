@@ -163,4 +163,23 @@ def test_a_loiter_item_is_judged_on_depth_only():
     assert [g.heading_judged for g in r.legs] == [True, False]
     assert r.legs[1].settle_time_s == 0.0 and r.legs[1].heading_err_rms_deg == pytest.approx(40.0)
     assert r.passed
-    assert "* loiter: judged on depth only" in format_report(r)
+    assert "* judged on depth only: a loiter" in format_report(r)
+
+
+def test_a_goal_driven_item_left_inside_the_tolerances_is_settled_and_surfacing_is_depth_only():
+    # a waypoint mission: item 0 is reached 9 s after its depth came inside the tolerance (less
+    # than settle_hold_s), then the vehicle surfaces from 10 m, losing heading; complete at 0.3 m
+    t = np.arange(0, 200, 0.1)
+    leg = np.where(t < 60, 0, 1)
+    target_depth = np.where(t < 60, 10.0, 0.0)
+    depth = np.where(t < 60, 30.0 - t / 3.0, np.maximum(10.0 - 0.1 * (t - 60), 0.3))
+    yaw = np.where(t < 60, 90.0, 90.0 + 0.5 * (t - 60))                  # drifts while surfacing
+    complete = ((t >= 60) & (depth <= 0.3)).astype(float)
+    tr = trace(t, depth, target_depth, yaw, np.full_like(t, 90.0), leg=leg, complete=complete)
+    time_driven = analyse(tr, {}, completed=True)                       # as an event file is judged
+    assert [g.settle_time_s for g in time_driven.legs] == [None, None] and not time_driven.passed
+    r = analyse(tr, {}, completed=True, goal_driven=True)
+    assert [g.heading_judged for g in r.legs] == [True, False]
+    assert r.legs[0].settle_time_s == pytest.approx(3.0 * (20.0 - TOL), abs=0.11)
+    assert r.legs[1].settle_time_s == pytest.approx((10.0 - TOL) / 0.1, abs=0.11)
+    assert r.passed

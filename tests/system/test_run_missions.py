@@ -99,8 +99,17 @@ def test_the_shipped_plan_is_reported_one_leg_per_mission_item(fly_mission):
     assert r.status == "completed"
     legs = r.report.legs
     assert [round(g.depth_m) for g in legs] == [10, 10, 15, 15, 10, 10, 10, 0]
-    assert [g.heading_judged for g in legs] == [True] * 5 + [False, True, True]    # item 5 is the loiter
+    assert [g.heading_judged for g in legs] == [True] * 5 + [False, True, False]   # the loiter; surfacing
     assert legs[5].length_s == pytest.approx(60.0, abs=0.2)
     for g in legs[:5]:                          # line-of-sight legs track their moving heading target
         assert g.settle_time_s is not None and g.heading_err_rms_deg < 5.0
     assert legs[-1].rpm == 300                  # NAV_LAND surfaces at SURF_RPM
+
+
+def test_remus100_flies_the_plan_and_surfaces_with_the_propeller_stopped(fly_mission):
+    r = fly_mission(REPO_MISSIONS / "box_survey.plan", vehicle="remus100")
+    assert r.passed, r.summary()
+    legs = r.report.legs
+    assert legs[-1].depth_m == 0.0 and legs[-1].rpm == 0 and not legs[-1].heading_judged    # SURF_RPM 0
+    for g in legs[:5]:
+        assert g.settle_time_s is not None and g.heading_err_rms_deg < 5.0
