@@ -234,7 +234,7 @@ class Vehicle:
             target_depth_m=self._targets.depth_m, target_heading_rad=self._targets.heading_rad,
             target_rpm=self._targets.rpm, rpm_cmd=self._rpm_cmd, fins_rad=fins,
             target_ne=self._target_ne, mission_state=self._mission_state,
-            mission_time_s=self._mission_time_s(t_us)))
+            mission_time_s=self._mission_time_s(t_us), max_rpm=max_rpm, fin_max_deg=c.fin_max_deg))
         heartbeat = b""
         if self._last_hb_usec is None or t_us - self._last_hb_usec >= 1_000_000:
             self._last_hb_usec = t_us

@@ -3,7 +3,9 @@
 Angles in rad, depth in m (+ down). Slots 48–52 (docs/hil.md): 48 ``mission_complete`` (0/1; the
 simulator stops a run on it), 49 ``mission_state`` (``MISSION_STATE_CODES``), 50 ``mission_time_s``
 (−1 before start), 51 ``sensor_health`` bits (MAV_SYS_STATUS_SENSOR), 52 ``velocity_source``
-(0 rpm model, 1 DVL, 2 truth); 53–57 are reserved.
+(0 rpm model, 1 DVL, 2 truth); 53 ``max_rpm`` and 54 ``fin_max_deg``: the scaling this autopilot
+applies to HIL_ACTUATOR_CONTROLS (MAX_RPM, FIN_MAX_DEG), which the simulator checks against its
+vehicle; 55–57 are reserved.
 """
 
 from __future__ import annotations
@@ -34,7 +36,8 @@ AP_STATUS_FIELDS: tuple[str, ...] = (
     "depth_in_deadband", "heading_in_deadband", "roll_control_active",
     "est_speed_m_s", "target_north_m", "target_east_m", "depth_rate_m_s",
     "mission_complete", "mission_state", "mission_time_s", "sensor_health", "velocity_source",
-) + tuple(f"reserved_{i}" for i in range(53, 58))
+    "max_rpm", "fin_max_deg",
+) + tuple(f"reserved_{i}" for i in range(55, 58))
 
 AP_STATUS_LEN = 58
 FIELD_INDEX: dict[str, int] = {name: i for i, name in enumerate(AP_STATUS_FIELDS)}
@@ -44,6 +47,8 @@ MISSION_STATE_INDEX = 49
 MISSION_TIME_INDEX = 50
 SENSOR_HEALTH_INDEX = 51
 VELOCITY_SOURCE_INDEX = 52
+MAX_RPM_INDEX = 53
+FIN_MAX_DEG_INDEX = 54
 
 MISSION_STATE_CODES: dict[str, int] = {"none": 0, "ready": 1, "running": 2, "complete": 3}
 VELOCITY_SOURCE_CODES: dict[str, int] = {"rpm": 0, "dvl": 1, "truth": 2}
@@ -78,6 +83,8 @@ class StatusInputs:
     target_ne: tuple[float, float] | None
     mission_state: str
     mission_time_s: float
+    max_rpm: float = 0.0         # HIL scaling (MAX_RPM, FIN_MAX_DEG); 0 = not reported
+    fin_max_deg: float = 0.0
 
 
 def status_values(s: StatusInputs) -> dict[str, float]:
@@ -124,6 +131,8 @@ def status_values(s: StatusInputs) -> dict[str, float]:
     v[AP_STATUS_FIELDS[SENSOR_HEALTH_INDEX]] = float(est.health)
     v[AP_STATUS_FIELDS[VELOCITY_SOURCE_INDEX]] = float(
         VELOCITY_SOURCE_CODES.get(est.velocity_source, 0))
+    v[AP_STATUS_FIELDS[MAX_RPM_INDEX]] = float(s.max_rpm)
+    v[AP_STATUS_FIELDS[FIN_MAX_DEG_INDEX]] = float(s.fin_max_deg)
     return v
 
 
@@ -157,5 +166,5 @@ def status_data(s: StatusInputs) -> list[float]:
         1.0 if s.mission_state == "complete" else 0.0, float(MISSION_STATE_CODES[s.mission_state]),
         float(s.mission_time_s), float(est.health),
         float(VELOCITY_SOURCE_CODES.get(est.velocity_source, 0)),
-        0.0, 0.0, 0.0, 0.0, 0.0,
+        float(s.max_rpm), float(s.fin_max_deg), 0.0, 0.0, 0.0,
     ]

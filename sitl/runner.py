@@ -18,7 +18,7 @@ import numpy as np
 from sitl import actuators, clock, dynamics
 from sitl import state as st
 from sitl.hil import codec
-from sitl.hil.ap_status import decode_ap_status, mission_complete
+from sitl.hil.ap_status import decode_ap_status, mission_complete, scaling_mismatches
 from sitl.hil.transport import UdpTransport
 from sitl.faults import FaultSchedule, apply_actuator_faults, apply_sensor_faults, fault_rng
 from sitl.throttle import with_count, worth_reporting
@@ -220,6 +220,9 @@ class SitlRunner:
         self._t_s = 0.0
         self._last_valid_rx = now_fn()
         self._replied_once = False
+        self._scaling_checked = False   # the autopilot's HIL scaling against the vehicle, once
+        self._max_rpm = float(params.propeller.max_rpm)
+        self._fin_max_deg = [math.degrees(f.max_deflection_rad) for f in params.fins]
 
     # -- helpers -------------------------------------------------------------------------------
     def _warn(self, kind: str, text: str, level: str = "warning") -> None:
@@ -454,6 +457,10 @@ class SitlRunner:
                 if reply is not None and reply.ap_status is not None and reply.time_usec == t_us:
                     log.log_autopilot_status(k, t, decode_ap_status(reply.ap_status))
                     ap_done = mission_complete(reply.ap_status)
+                    if not self._scaling_checked:
+                        self._scaling_checked = True
+                        for line in scaling_mismatches(reply.ap_status, self._max_rpm, self._fin_max_deg):
+                            self._warn("scaling", line)
 
                 # 5. the RK4 step (taken above), then the checks on the new state
                 if not _finite(x_next):

@@ -5,6 +5,7 @@
 
 from __future__ import annotations
 
+import math
 from typing import Sequence
 
 AP_STATUS_NAME = "AP_STATUS"
@@ -60,7 +61,8 @@ AP_STATUS_FIELDS: tuple[str, ...] = (
     "target_east_m",
     "depth_rate_m_s",
     "mission_complete", "mission_state", "mission_time_s", "sensor_health", "velocity_source",
-) + tuple(f"reserved_{i}" for i in range(53, 58))
+    "max_rpm", "fin_max_deg",
+) + tuple(f"reserved_{i}" for i in range(55, 58))
 
 AP_STATUS_LEN = 58
 assert len(AP_STATUS_FIELDS) == AP_STATUS_LEN
@@ -80,3 +82,33 @@ def decode_ap_status(data: Sequence[float]) -> dict[str, float]:
 def mission_complete(data: Sequence[float]) -> bool:
     """True when the autopilot reports its mission complete (data[48] ≥ 0.5)."""
     return len(data) > MISSION_COMPLETE_INDEX and float(data[MISSION_COMPLETE_INDEX]) >= 0.5
+
+
+MAX_RPM_INDEX = 53
+FIN_MAX_DEG_INDEX = 54
+
+
+def scaling_mismatches(data: Sequence[float], max_rpm: float, fin_max_deg: Sequence[float]) -> list[str]:
+    """One line per HIL scaling (docs/hil.md) on which the autopilot (AP_STATUS slots 53, 54:
+    its MAX_RPM and FIN_MAX_DEG) and the vehicle (its ``max_rpm``, each fin's maximum deflection,
+    deg) disagree: the controls would then be off by the ratio. Empty when they agree within
+    float32 precision or the autopilot does not report them (0, NaN or a shorter array)."""
+    out: list[str] = []
+
+    def reported(i: int) -> float | None:
+        if len(data) <= i:
+            return None
+        v = float(data[i])
+        return v if math.isfinite(v) and v > 0.0 else None
+
+    ap_rpm = reported(MAX_RPM_INDEX)
+    if ap_rpm is not None and not math.isclose(ap_rpm, max_rpm, rel_tol=1e-4):
+        out.append(f"the autopilot scales rpm by MAX_RPM {ap_rpm:g} but the vehicle's max_rpm is {max_rpm:g}: "
+                   f"its rpm commands act ×{max_rpm / ap_rpm:.3g} (set --max-rpm {max_rpm:g})")
+    ap_fin = reported(FIN_MAX_DEG_INDEX)
+    if ap_fin is not None and any(not math.isclose(ap_fin, f, rel_tol=1e-4) for f in fin_max_deg):
+        fins = sorted({round(f, 6) for f in fin_max_deg})
+        out.append(f"the autopilot scales fins by FIN_MAX_DEG {ap_fin:g} but the vehicle's fins deflect at most "
+                   f"{'/'.join(f'{f:g}' for f in fins)} deg: its fin commands act ×{fins[0] / ap_fin:.3g}"
+                   f" (set --fin-max-deg {fins[0]:g})")
+    return out
