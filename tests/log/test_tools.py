@@ -241,3 +241,13 @@ def test_resim_on_unfinished_log(tmp_path: Path, capsys: pytest.CaptureFixture[s
 def test_tools_have_standalone_main(run_log: Path, capsys: pytest.CaptureFixture[str]) -> None:
     assert info.main([str(run_log)]) == 0
     assert "finished" in capsys.readouterr().out
+
+
+def test_the_yaw_line_breaks_where_it_wraps_across_180_degrees() -> None:
+    from sitl.log.tools.plot import _break_wraps
+
+    yaw = np.radians([170.0, 179.0, -179.0, -170.0, -179.0, 179.0, 90.0])
+    out = np.degrees(_break_wraps(yaw))
+    assert np.isnan(out[[2, 5]]).all()                         # the two wraps, nowhere else
+    assert np.allclose(out[[0, 1, 3, 4, 6]], [170.0, 179.0, -170.0, -179.0, 90.0])
+    assert np.allclose(np.degrees(yaw), [170.0, 179.0, -179.0, -170.0, -179.0, 179.0, 90.0])   # input untouched

@@ -56,6 +56,16 @@ def _save(fig, path: Path) -> Path:  # type: ignore[no-untyped-def]
     return path
 
 
+def _break_wraps(angle_rad: np.ndarray) -> np.ndarray:
+    """The angle with NaN where it wraps across ±180° (a jump over π), so the plotted line breaks
+    there instead of drawing a vertical stroke across the axes."""
+    out = np.asarray(angle_rad, dtype=float).copy()
+    if len(out) > 1:
+        jumps = np.flatnonzero(np.abs(np.diff(out)) > np.pi) + 1
+        out[jumps] = np.nan
+    return out
+
+
 def plot_trajectory(states: list[R.LoggedMessage], closed_loop: bool, out: Path) -> Path:
     """Fig. 8 (open loop) / Fig. 9 (closed loop): north, east, depth and roll, pitch, yaw vs t."""
     t, (n, e, d, roll, pitch, yaw) = _series(
@@ -69,7 +79,7 @@ def plot_trajectory(states: list[R.LoggedMessage], closed_loop: bool, out: Path)
     ax1.set_title(("Closed-loop" if closed_loop else "Open-loop") + " linear trajectory")
     ax1.legend(loc="best")
     ax1.grid(True)
-    for series, label in ((roll, "roll φ"), (pitch, "pitch θ"), (yaw, "yaw ψ")):
+    for series, label in ((roll, "roll φ"), (pitch, "pitch θ"), (_break_wraps(yaw), "yaw ψ")):
         ax2.plot(t, np.degrees(series), label=f"{label} (deg)")
     ax2.set_ylabel("angle (deg)")
     ax2.set_xlabel("time (s)")
