@@ -140,7 +140,8 @@ def plot_tracking(status: list[R.LoggedMessage], states: list[R.LoggedMessage], 
     fig, axes = _figure(3, 2, size=(12.0, 8.0))
     rows = (
         ("depth (m)", depth, tdepth, edepth, 1.0),
-        ("heading (deg)", np.degrees(np.mod(yaw, 2 * np.pi)), np.degrees(np.mod(thead, 2 * np.pi)), ehead, 180 / np.pi),
+        ("heading (deg)", np.degrees(_break_wraps(np.mod(yaw, 2 * np.pi))),
+         np.degrees(_break_wraps(np.mod(thead, 2 * np.pi))), ehead, 180 / np.pi),
         ("roll (deg)", np.degrees(roll), np.degrees(troll), eroll, 180 / np.pi),
     )
     for i, (label, actual, target, err, scale) in enumerate(rows):
