@@ -7,6 +7,7 @@ Time is `t_k = k·h`; the wall clock is read only through `sitl.clock`. Lockstep
 from __future__ import annotations
 
 import enum
+import functools
 import json
 import math
 import sys
@@ -220,6 +221,7 @@ class SitlRunner:
         self._t_s = 0.0
         self._last_valid_rx = now_fn()
         self._replied_once = False
+        self._pending_log: Callable[[], None] | None = None   # step k's records, written while k+1 is answered
         self._scaling_checked = False   # the autopilot's HIL scaling against the vehicle, once
         self._max_rpm = float(params.propeller.max_rpm)
         self._fin_max_deg = [math.degrees(f.max_deflection_rad) for f in params.fins]
@@ -242,6 +244,12 @@ class SitlRunner:
     def _check_stop(self) -> None:
         if self.stop():
             raise _Stop(ExitStatus.INTERRUPTED, f"interrupted at t={self._t_s:.3f} s")
+
+    def _flush_pending(self) -> None:
+        """Write the deferred records of the previous step (see ``run``)."""
+        write, self._pending_log = self._pending_log, None
+        if write is not None:
+            write()
 
     def _send(self, datagram: bytes) -> None:
         if self.transport.send(datagram):
@@ -306,6 +314,7 @@ class SitlRunner:
         budget = clock.Deadline(budget_s, self.now_fn)
         resend = clock.Deadline(self.cfg.reply_timeout_s, self.now_fn)
         self._send(datagram)
+        self._flush_pending()  # the previous step's log, written while the autopilot computes
         tries = 1
         while True:
             self._check_stop()
@@ -329,6 +338,7 @@ class SitlRunner:
                            latest: codec.Reply | None) -> codec.Reply | None:
         """Send step k, take replies until step k+1 is due on the wall clock; latest answer wins."""
         self._send(datagram)
+        self._flush_pending()
         t_next = (k + 1) * self.cfg.dt_s
         while True:
             self._check_stop()
@@ -448,18 +458,19 @@ class SitlRunner:
                     raise _Stop(ExitStatus.NON_FINITE_STATE, f"non-finite forces/derivatives at step {k} "
                                                             f"(t={t:.3f} s)")
 
-                # 4. log step k
-                log.log_state(k, t, x, ev.accel_body, st.euler_rad(x), xs[2], lat, lon, vel_ned)
-                log.log_forces(k, t, ev.forces)
-                log.log_actuators(k, t, controls, mode, flags, commanded, applied)
-                log.log_sensors(k, t, frame.to_log())
+                # 4. log step k: deferred until step k+1's datagram is sent, so that the log is
+                # written while the autopilot computes its answer (every exit path flushes it)
+                ap_status = reply.ap_status if (reply is not None and reply.ap_status is not None
+                                                and reply.time_usec == t_us) else None
+                self._pending_log = functools.partial(
+                    self._log_step, k, t, x, ev, xs[2], lat, lon, vel_ned, controls, mode, flags, commanded,
+                    applied, frame, ap_status)
                 ap_done = False
-                if reply is not None and reply.ap_status is not None and reply.time_usec == t_us:
-                    log.log_autopilot_status(k, t, decode_ap_status(reply.ap_status))
-                    ap_done = mission_complete(reply.ap_status)
+                if ap_status is not None:
+                    ap_done = mission_complete(ap_status)
                     if not self._scaling_checked:
                         self._scaling_checked = True
-                        for line in scaling_mismatches(reply.ap_status, self._max_rpm, self._fin_max_deg):
+                        for line in scaling_mismatches(ap_status, self._max_rpm, self._fin_max_deg):
                             self._warn("scaling", line)
 
                 # 5. the RK4 step (taken above), then the checks on the new state
@@ -487,6 +498,7 @@ class SitlRunner:
             raise
         finally:
             try:
+                self._flush_pending()
                 if not final_logged and np.all(np.isfinite(x)):
                     self._log_final_state(k, x, applied)
             finally:
@@ -502,6 +514,18 @@ class SitlRunner:
                     meta["status"] = "error"
                 self.log.close(meta)
         return result
+
+    def _log_step(self, k: int, t: float, x: np.ndarray, ev: Any, down_m: float, lat: float, lon: float,
+                  vel_ned: np.ndarray, controls: Sequence[float] | None, mode: int, flags: int,
+                  commanded: np.ndarray, applied: np.ndarray, frame: Any, ap_status: Sequence[float] | None) -> None:
+        """Step k's records: truth state, forces, actuators, sensors and the autopilot's status."""
+        log = self.log
+        log.log_state(k, t, x, ev.accel_body, st.euler_rad(x), down_m, lat, lon, vel_ned)
+        log.log_forces(k, t, ev.forces)
+        log.log_actuators(k, t, controls, mode, flags, commanded, applied)
+        log.log_sensors(k, t, frame.to_log())
+        if ap_status is not None:
+            log.log_autopilot_status(k, t, decode_ap_status(ap_status))
 
     def _on_seafloor(self, x: np.ndarray) -> bool:
         return st.depth_m(x) + float(self.params.hull_radius_m) > self.env.seafloor_depth_m

@@ -199,3 +199,33 @@ def test_realtime_mode_slower_than_requested_still_reads_replies(tmp_path: Path,
     assert run.result.status is ExitStatus.DURATION_REACHED
     act = read_log(run.log_path)[0]["/sim/actuators"]
     assert sum(a["controls"] is not None for a in act) >= 30
+
+
+def _stop_after(n: int):
+    calls = {"n": 0}
+
+    def stop() -> bool:
+        calls["n"] += 1
+        return calls["n"] > n
+
+    return stop
+
+
+@pytest.mark.parametrize("case", ["duration", "completed", "lost", "interrupted", "seafloor"])
+def test_every_exit_path_logs_every_step_it_took(tmp_path: Path, etv, case: str) -> None:
+    # step k's records are written after step k+1's datagram is sent: each exit must flush them
+    kwargs: dict = {
+        "duration": dict(steps=40),
+        "completed": dict(steps=100, script=Script(complete_at=25)),
+        "lost": dict(steps=100, script=Script(silent_from=30)),
+        "interrupted": dict(steps=200, stop=_stop_after(40)),
+        "seafloor": dict(steps=50, x0=st.make_state(pos_ned_m=(0, 0, 9.85), v_body_m_s=(0, 0, 0.5)),
+                         env=Environment(seafloor_depth_m=10.0)),
+    }[case]
+    run = run_sim(tmp_path, etv, **kwargs)
+    n = run.result.steps
+    assert n > 0
+    topics = read_log(run.log_path)[0]
+    for topic in ("/sim/forces", "/sim/actuators", "/sim/sensors", "/autopilot/status"):
+        assert [m["step"] for m in topics[topic]] == list(range(n)), topic
+    assert sorted(m["step"] for m in topics["/sim/state"]) == list(range(n + 1))   # + the final state
