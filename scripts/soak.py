@@ -22,6 +22,8 @@ import threading
 import time
 from pathlib import Path
 
+import numpy as np
+
 REPO = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(REPO))
 
@@ -49,6 +51,36 @@ def rss_mb(pid: int) -> float:
     except OSError:
         pass
     return float("nan")
+
+
+def reading(rows: list[tuple[int, float, float, float]], log_mb: float, hours: float, report) -> list[str]:
+    """The "Reading it" section: trend of the per-step cost, memory growth, log size, outcome."""
+    out = ["## Reading it", ""]
+    if len(rows) >= 3:
+        hrs = np.array([r[0] for r in rows], float)
+        us = np.array([r[1] for r in rows], float)
+        slope = float(np.polyfit(hrs, us, 1)[0])
+        third = max(1, len(rows) // 3)
+        first, last = us[:third].mean(), us[-third:].mean()
+        out.append(f"- **Per-step cost.** {us.min():.0f}–{us.max():.0f} µs per step over the hours (the machine's "
+                   f"load moves it); mean of the first {third} h {first:.0f} µs, of the last {third} h {last:.0f} µs; "
+                   f"least-squares trend {slope:+.1f} µs per step per simulated hour "
+                   f"({'no upward trend' if slope <= 0.01 * us.mean() else 'rising: look for a leak'}).")
+        sim0, sim1, ap0, ap1 = rows[0][2], rows[-1][2], rows[0][3], rows[-1][3]
+        span_h = rows[-1][0] - rows[0][0]
+        grow = (sim1 - sim0) / span_h if span_h else 0.0
+        out.append(f"- **Memory.** Simulator {sim0:.0f} → {sim1:.0f} MB ({grow:+.2f} MB per simulated hour, "
+                   f"{grow * 1e6 / 36000:+.0f} B per step), autopilot {ap0:.0f} → {ap1:.0f} MB. A simulator growing with "
+                   "the log is what the MCAP writer's chunk and message indexes, kept for the file's summary, "
+                   "would give (not confirmed by a heap profile).")
+    out.append(f"- **Log size** {log_mb:.0f} MB for {hours:g} h ({log_mb / hours:.0f} MB per simulated hour with the "
+               "autopilot's status and the sensors at 10 Hz); the mission report below streams it back.")
+    est = report.estimator
+    depth_mean = float(np.mean([g.depth_err_mean_m for g in report.legs])) if report.legs else float("nan")
+    out.append(f"- **Outcome.** Checks {'all pass' if report.passed else 'FAIL'}; {len(report.legs)} legs, "
+               f"mean depth error {depth_mean:+.2f} m (the paper's deadband law rides its shallow edge), "
+               f"estimator depth error ≤ {est.get('depth_err_max_m', float('nan')) * 1000:.0f} mm.")
+    return out
 
 
 def main() -> int:
@@ -99,6 +131,7 @@ def main() -> int:
              "| sim hour | wall s for that hour | µs per step | real-time factor | simulator RSS MB | autopilot RSS MB |",
              "|---|---|---|---|---|---|"]
     steps_per_hour = 36000
+    rows: list[tuple[int, float, float, float]] = []   # hour, µs per step, RSS simulator, RSS autopilot
     for h in range(int(a.hours)):
         inside = [s for s in samples if h * 3600 <= s[1] < (h + 1) * 3600]
         if len(inside) < 2:
@@ -108,8 +141,11 @@ def main() -> int:
         if st <= 0:
             continue
         per_hour = w * 3600 / st
+        rss_sim, rss_ap = max(s[2] for s in inside), max(s[3] for s in inside)
+        rows.append((h, per_hour / steps_per_hour * 1e6, rss_sim, rss_ap))
         lines.append(f"| {h} | {per_hour:.0f} | {per_hour / steps_per_hour * 1e6:.0f} | {st / w:.1f} | "
-                     f"{max(s[2] for s in inside):.0f} | {max(s[3] for s in inside):.0f} |")
+                     f"{rss_sim:.0f} | {rss_ap:.0f} |")
+    lines += ["", *reading(rows, log.stat().st_size / 1e6, a.hours, report)]
     lines += ["", "Mission report of the soak run:", "", "```", format_report(report), "```", ""]
     Path(a.out).write_text("\n".join(lines))
     print("\n".join(lines))
