@@ -62,10 +62,14 @@ def reading(rows: list[tuple[int, float, float, float]], log_mb: float, hours: f
         slope = float(np.polyfit(hrs, us, 1)[0])
         third = max(1, len(rows) // 3)
         first, last = us[:third].mean(), us[-third:].mean()
+        rise = slope * (hrs[-1] - hrs[0])              # what the trend adds over the run, µs
+        spread = float(us.max() - us.min())
+        verdict = ("flat: the trend is within half the hour-to-hour spread" if rise <= spread / 2
+                   else "rising beyond the hour-to-hour spread: look for a leak")
         out.append(f"- **Per-step cost.** {us.min():.0f}–{us.max():.0f} µs per step over the hours (the machine's "
                    f"load moves it); mean of the first {third} h {first:.0f} µs, of the last {third} h {last:.0f} µs; "
-                   f"least-squares trend {slope:+.1f} µs per step per simulated hour "
-                   f"({'no upward trend' if slope <= 0.01 * us.mean() else 'rising: look for a leak'}).")
+                   f"least-squares trend {slope:+.1f} µs per step per simulated hour, {rise:+.0f} µs "
+                   f"({100 * rise / us.mean():+.0f} %) over the run: {verdict}.")
         sim0, sim1, ap0, ap1 = rows[0][2], rows[-1][2], rows[0][3], rows[-1][3]
         span_h = rows[-1][0] - rows[0][0]
         grow = (sim1 - sim0) / span_h if span_h else 0.0
