@@ -198,12 +198,16 @@ def test_hostile_gcs_traffic_leaves_the_flight_unchanged(procs, tmp_path, clean_
         for d in gcs_barrage(np.random.default_rng(5)):
             s.sendto(d, ("127.0.0.1", gcs_port))
         s.settimeout(0.5)
+        # until the run is over and the telemetry streams (paced on wall time, so a fast run can
+        # end before a 5 Hz stream comes round) have been seen
+        telemetry, seen = {"ATTITUDE", "GLOBAL_POSITION_INT"}, set()
         deadline = clock.Deadline(30.0)
-        while sim.p.poll() is None and not deadline.expired():
+        while not deadline.expired() and (sim.p.poll() is None or not telemetry <= seen):
             try:
                 received.append(s.recv(65535))
             except socket.timeout:
                 continue
+            seen |= {m.get_type() for m in parse_all(received[-1:])}
     rc = sim.wait(60.0)
     assert ap.p.poll() is None, ap.err[-5:]                   # the autopilot is still up
     ap.stop()
