@@ -25,6 +25,7 @@ from pathlib import Path
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
+STEPS_PER_HOUR = 36000          # h = 0.1 s
 sys.path.insert(0, str(REPO))
 
 from sitl.launcher import free_udp_port  # noqa: E402
@@ -74,7 +75,7 @@ def reading(rows: list[tuple[int, float, float, float]], log_mb: float, hours: f
         span_h = rows[-1][0] - rows[0][0]
         grow = (sim1 - sim0) / span_h if span_h else 0.0
         out.append(f"- **Memory.** Simulator {sim0:.0f} → {sim1:.0f} MB ({grow:+.2f} MB per simulated hour, "
-                   f"{grow * 1e6 / 36000:+.0f} B per step), autopilot {ap0:.0f} → {ap1:.0f} MB. A simulator growing with "
+                   f"{grow * 1e6 / STEPS_PER_HOUR:+.0f} B per step), autopilot {ap0:.0f} → {ap1:.0f} MB. A simulator growing with "
                    "the log is what the MCAP writer's chunk and message indexes, kept for the file's summary, "
                    "would give (not confirmed by a heap profile).")
     out.append(f"- **Log size** {log_mb:.0f} MB for {hours:g} h ({log_mb / hours:.0f} MB per simulated hour with the "
@@ -134,7 +135,6 @@ def main() -> int:
              "",
              "| sim hour | wall s for that hour | µs per step | real-time factor | simulator RSS MB | autopilot RSS MB |",
              "|---|---|---|---|---|---|"]
-    steps_per_hour = 36000
     rows: list[tuple[int, float, float, float]] = []   # hour, µs per step, RSS simulator, RSS autopilot
     for h in range(int(a.hours)):
         inside = [s for s in samples if h * 3600 <= s[1] < (h + 1) * 3600]
@@ -146,8 +146,8 @@ def main() -> int:
             continue
         per_hour = w * 3600 / st
         rss_sim, rss_ap = max(s[2] for s in inside), max(s[3] for s in inside)
-        rows.append((h, per_hour / steps_per_hour * 1e6, rss_sim, rss_ap))
-        lines.append(f"| {h} | {per_hour:.0f} | {per_hour / steps_per_hour * 1e6:.0f} | {st / w:.1f} | "
+        rows.append((h, per_hour / STEPS_PER_HOUR * 1e6, rss_sim, rss_ap))
+        lines.append(f"| {h} | {per_hour:.0f} | {per_hour / STEPS_PER_HOUR * 1e6:.0f} | {st / w:.1f} | "
                      f"{rss_sim:.0f} | {rss_ap:.0f} |")
     lines += ["", *reading(rows, log.stat().st_size / 1e6, a.hours, report)]
     lines += ["", "Mission report of the soak run:", "", "```", format_report(report), "```", ""]

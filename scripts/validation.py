@@ -817,9 +817,11 @@ def report_lawnmower(r: dict, quick: bool, open_loop_roll_deg: float) -> list[st
              r['roll_all']['rms_deg'] > abs(open_loop_roll_deg) + 1.0 else
              f"The roll loop holds roll at {r['roll_all']['mean_deg']:+.1f}° (open loop {open_loop_roll_deg:+.1f}°); "
              "it acts only beyond its 1° threshold.") + " |",
-          "", "The settling columns above are stricter than the mission checks: `auv-sitl run` judges a leg settled "
-          "when |depth error| stays within `depth_tol_m` (3 m = the 2 m deadband + 1 m, docs/missions.md; the result line above gives the checks); with the paper's law the error never stays inside 2 m because the vehicle rides the "
-          "deadband's shallow edge. `--param DEPTH_DB_HOLD_I=1` (a learned trim, docs/autopilot.md) removes most of the bias.", ""]
+          "", "The settling columns above are stricter than the mission checks: `auv-sitl run` judges a leg "
+          "settled when |depth error| stays within `depth_tol_m` (3 m = the 2 m deadband + 1 m, docs/missions.md; "
+          "the result line above gives the checks); with the paper's law the error never stays inside 2 m because "
+          "the vehicle rides the deadband's shallow edge. `--param DEPTH_DB_HOLD_I=1` (a learned trim, "
+          "docs/autopilot.md) removes most of the bias.", ""]
     return L
 
 

@@ -117,6 +117,10 @@ def autopilot_param_files(vehicle: str, extra: list[str], use_vehicle_file: bool
     return ([own] if use_vehicle_file and own.is_file() else []) + [Path(f) for f in extra]
 
 
+def _param_files(a: argparse.Namespace) -> list[Path]:
+    return autopilot_param_files(a.vehicle, a.param_file, use_vehicle_file=not a.no_vehicle_params)
+
+
 def shallow_target_warnings(path: str, params: VehicleParams, autopilot_params: dict[str, float]) -> list[str]:
     """One line per closed-loop event whose depth target lies inside the depth deadband of the
     surface: the fins rest at trim there, so a positively buoyant vehicle floats on the surface,
@@ -162,7 +166,7 @@ def _sim_command(a: argparse.Namespace, hil: str, duration_s: float, log_path: P
     return cmd
 
 
-def _autopilot_command(a: argparse.Namespace, hil: str, params: Any) -> list[str]:
+def _autopilot_command(a: argparse.Namespace, hil: str, params: Any, param_files: list[Path]) -> list[str]:
     fin_max_deg = math.degrees(min(f.max_deflection_rad for f in params.fins))
     cmd = [sys.executable, "-m", "autopilot", "--hil", hil, "--mission", a.mission, "--auto-arm",
            "--max-rpm", repr(params.propeller.max_rpm), "--fin-max-deg", repr(fin_max_deg)]
@@ -170,7 +174,7 @@ def _autopilot_command(a: argparse.Namespace, hil: str, params: Any) -> list[str
         cmd.append("--truth")
     if a.duration is not None:
         cmd += ["--duration", repr(a.duration)]
-    for f in a.param_files:
+    for f in param_files:
         cmd += ["--param-file", str(f)]
     for p in a.param:
         cmd += ["--param", p]
@@ -245,11 +249,11 @@ def run_mission(a: argparse.Namespace) -> RunOutcome:
     fin_max_deg = math.degrees(min(f.max_deflection_rad for f in params.fins))
     kind, file_duration, file_checks = load_mission(a.mission, params.propeller.max_rpm, fin_max_deg)
     checks = merge_checks(file_checks, parse_key_values(a.check, "--check"))
-    a.param_files = autopilot_param_files(a.vehicle, a.param_file, use_vehicle_file=not a.no_vehicle_params)
+    param_files = _param_files(a)
     from autopilot.params import DEFAULT_SPECS, load_param_file
 
     ap_params: dict[str, float] = {}
-    for f in a.param_files:
+    for f in param_files:
         ap_params.update(load_param_file(str(f), DEFAULT_SPECS))
     ap_params.update(parse_key_values(a.param, "--param"))  # syntax only; the autopilot validates names and ranges
     for line in shallow_target_warnings(a.mission, params, ap_params):
@@ -273,7 +277,7 @@ def run_mission(a: argparse.Namespace) -> RunOutcome:
     t0 = clock.monotonic()
     sim = subprocess.Popen(_sim_command(a, hil, sim_duration, log_path), stdout=subprocess.PIPE, stderr=subprocess.PIPE,
                            text=True, env=env)
-    ap = subprocess.Popen(_autopilot_command(a, hil, params), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
+    ap = subprocess.Popen(_autopilot_command(a, hil, params, param_files), stdout=subprocess.PIPE, stderr=subprocess.STDOUT,
                           text=True, env=env)
     progress = _Progress(sim_duration, progress_mode(a.no_progress, sys.stderr.isatty()))
     ap_lines: list[str] = []
@@ -393,7 +397,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                         "e.g. fin_stuck:port_elevator=5@120, prop_lost@200, dropout:pressure@100-160")
     p.add_argument("--log", help="MCAP log path (default logs/<UTC>_<mission>_<vehicle>.mcap)")
     p.add_argument("--summary-json", help="also write the outcome as JSON to this path")
-    p.add_argument("--no-progress", action="store_true", help="no progress bar (on a terminal) or progress lines (elsewhere, every 10 s of wall time)")
+    p.add_argument("--no-progress", action="store_true",
+                   help="no progress bar (on a terminal) or progress lines (elsewhere, every 10 s of wall time)")
     p.add_argument("--verbose", action="store_true", help="echo the autopilot's messages")
 
 
@@ -424,8 +429,9 @@ def run(a: argparse.Namespace) -> int:
     print(f"mission: {a.mission} on {a.vehicle} "
           f"({'lockstep' if a.speed is None else f'real time ×{a.speed:g}'}, noise {a.noise}, seed {a.seed}"
           f"{', truth estimate' if a.truth else ''})")
-    if a.param_files:
-        print(f"params:  {', '.join(str(f) for f in a.param_files)}")
+    param_files = _param_files(a)
+    if param_files:
+        print(f"params:  {', '.join(str(f) for f in param_files)}")
     print(f"result:  {o.status}{': ' + o.reason if o.reason else ''}")
     print(f"time:    {o.sim_time_s:.1f} s simulated in {o.wall_time_s:.1f} s wall (×{o.real_time_factor:.1f} real time)")
     if o.faults:

@@ -203,15 +203,16 @@ def analyse(trace: MissionTrace, checks: Mapping[str, float], completed: bool,
         de, he = depth_err[a:b], heading_err[a:b]
         has_depth = bool(np.all(np.isfinite(de)))
         has_heading = bool(np.all(np.isfinite(he)))
-        surfacing = goal_driven and has_depth and bool(np.all(trace.target_depth_m[a:b] == 0.0))
+        surfacing = goal_driven and has_depth and trace.target_depth_m[a] == 0.0   # constant within a leg
         heading_judged = has_heading and not surfacing and int(trace.leg[a]) not in heading_free_items
+        judged = has_depth or heading_judged
         ok = np.ones(b - a, dtype=bool)
         if has_depth:
             ok &= np.abs(de) <= c["depth_tol_m"]
         if heading_judged:
             ok &= np.abs(he) <= c["heading_tol_deg"]
-        s = _settle_index(ok, tt, c["settle_hold_s"]) if (has_depth or heading_judged) else None
-        if s is None and goal_driven and (has_depth or heading_judged) and b < len(t) \
+        s = _settle_index(ok, tt, c["settle_hold_s"]) if judged else None
+        if s is None and goal_driven and judged and b < len(t) \
                 and (trace.leg[b] != trace.leg[a] or trace.complete[b] >= 0.5):
             s = _final_run_start(ok)                # the item was achieved: the autopilot moved on
         settle = float(tt[s] - tt[0]) if s is not None else None
@@ -231,7 +232,7 @@ def analyse(trace: MissionTrace, checks: Mapping[str, float], completed: bool,
             heading_judged=heading_judged,
         )
         legs.append(leg)
-        if not (has_depth or heading_judged):
+        if not judged:
             continue
         if settle is None:
             if leg.length_s >= c["settle_min_leg_s"]:

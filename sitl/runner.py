@@ -223,8 +223,6 @@ class SitlRunner:
         self._replied_once = False
         self._pending_log: Callable[[], None] | None = None   # step k's records, written while k+1 is answered
         self._scaling_checked = False   # the autopilot's HIL scaling against the vehicle, once
-        self._max_rpm = float(params.propeller.max_rpm)
-        self._fin_max_deg = [math.degrees(f.max_deflection_rad) for f in params.fins]
 
     # -- helpers -------------------------------------------------------------------------------
     def _warn(self, kind: str, text: str, level: str = "warning") -> None:
@@ -382,7 +380,7 @@ class SitlRunner:
     # -- the loop ------------------------------------------------------------------------------
     def run(self) -> RunResult:
         """Run until completion, duration, loss, non-finite state, seafloor contact or interrupt."""
-        cfg, params, env, log = self.cfg, self.params, self.env, self.log
+        cfg, params, env = self.cfg, self.params, self.env
         h = cfg.dt_s
         dt_us = round(h * 1e6)
         g_m_s2 = env.g_m_s2
@@ -470,7 +468,8 @@ class SitlRunner:
                     ap_done = mission_complete(ap_status)
                     if not self._scaling_checked:
                         self._scaling_checked = True
-                        for line in scaling_mismatches(ap_status, self._max_rpm, self._fin_max_deg):
+                        fins_deg = [math.degrees(f.max_deflection_rad) for f in params.fins]
+                        for line in scaling_mismatches(ap_status, float(params.propeller.max_rpm), fins_deg):
                             self._warn("scaling", line)
 
                 # 5. the RK4 step (taken above), then the checks on the new state

@@ -71,6 +71,9 @@ assert len(AP_STATUS_FIELDS) == AP_STATUS_LEN
 # Slot 48, `mission_complete` (docs/hil.md); the autopilot sets it to 1 once its mission is done.
 MISSION_COMPLETE_INDEX = 48
 FIELD_INDEX: dict[str, int] = {name: i for i, name in enumerate(AP_STATUS_FIELDS)}
+# The autopilot's HIL scaling (slots 53, 54): checked against the vehicle by `scaling_mismatches`.
+MAX_RPM_INDEX = FIELD_INDEX["max_rpm"]
+FIN_MAX_DEG_INDEX = FIELD_INDEX["fin_max_deg"]
 
 
 def decode_ap_status(data: Sequence[float]) -> dict[str, float]:
@@ -82,10 +85,6 @@ def decode_ap_status(data: Sequence[float]) -> dict[str, float]:
 def mission_complete(data: Sequence[float]) -> bool:
     """True when the autopilot reports its mission complete (data[48] ≥ 0.5)."""
     return len(data) > MISSION_COMPLETE_INDEX and float(data[MISSION_COMPLETE_INDEX]) >= 0.5
-
-
-MAX_RPM_INDEX = 53
-FIN_MAX_DEG_INDEX = 54
 
 
 def scaling_mismatches(data: Sequence[float], max_rpm: float, fin_max_deg: Sequence[float]) -> list[str]:

@@ -12,6 +12,7 @@ from sitl import clock
 from sitl.log.tools.info import summarize
 
 MISSIONS = Path(__file__).parent.parent / "missions"
+REPO_MISSIONS = Path(__file__).parent.parent.parent / "missions"
 pytestmark = [pytest.mark.udp, pytest.mark.slow]
 
 
@@ -68,8 +69,6 @@ def test_ctrl_c_stops_both_processes_and_leaves_a_readable_log(tmp_path):
     ps = subprocess.run(["pgrep", "-f", str(log)], capture_output=True, text=True)
     assert ps.stdout.strip() == ""
 
-
-REPO_MISSIONS = Path(__file__).parent.parent.parent / "missions"
 
 
 def test_remus100_flies_its_mission_with_its_own_gains(fly_mission):
