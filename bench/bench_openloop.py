@@ -26,6 +26,7 @@ def main() -> None:
     args = ap.parse_args()
     t = time.process_time()
     from sitl.harness import openloop
+    from sitl.harness.trajectory_files import write_csv
     from sitl.harness.eventfile import load_open_loop
     from sitl.harness.figures import trajectory_figure
     from sitl.log.writer import RunLog
@@ -59,7 +60,7 @@ def main() -> None:
             res = timed("simulate with the log (all of the above but imports)", openloop.simulate, schedule, params,
                         env, x0, n * dt_s, dt_s, log)
             timed("log close", log.close, {"status": res.status})
-            timed("CSV", openloop.write_csv, res, Path(tmp) / "ol.csv")
+            timed("CSV", write_csv, res.arrays, Path(tmp) / "ol.csv")
             timed("PNG (matplotlib already imported)", trajectory_figure, res.t_s, res.x[:, 0:3], res.euler_deg,
                   Path(tmp) / "ol.png", "open loop")
     print(f"{n} steps, CPU s (best of {args.repeats}):")

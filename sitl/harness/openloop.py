@@ -27,14 +27,10 @@ from sitl.plant.equilibrium import surface_start
 from sitl.harness.missions import resolve_mission
 from sitl.harness.eventfile import OpenLoopSchedule, load_open_loop, read_directives
 from sitl.plant.params import FORMULATIONS, VehicleParams, load_vehicle, with_fin_model, with_formulation
+from sitl.harness.trajectory_files import CSV_COLUMNS, TrajectoryArrays, write_in_background
 
 if TYPE_CHECKING:
     from sitl.log.writer import RunLog
-
-CSV_COLUMNS = ("t_s", "north_m", "east_m", "down_m", "depth_m", "roll_deg", "pitch_deg", "yaw_deg",
-               "u_m_s", "v_m_s", "w_m_s", "p_deg_s", "q_deg_s", "r_deg_s",
-               "rpm", "upper_rudder_deg", "lower_rudder_deg", "port_elevator_deg", "starboard_elevator_deg")
-
 
 @dataclass(frozen=True)
 class OpenLoopResult:
@@ -49,6 +45,11 @@ class OpenLoopResult:
         e = self.euler_rad if self.euler_rad is not None else np.array([state.euler_rad(xi) for xi in self.x])
         return np.degrees(e)
 
+    @property
+    def arrays(self) -> TrajectoryArrays:
+        """The arrays the CSV and the figure are drawn from (`sitl.harness.trajectory_files`)."""
+        return TrajectoryArrays(self.t_s, self.x, self.euler_deg, self.u_applied)
+
 
 def commanded_inputs(schedule: OpenLoopSchedule, n_steps: int, dt_s: float) -> np.ndarray:
     """(n_steps + 1, 5): the commanded u (RPM, four fins in rad, unclipped) of the event in force
@@ -60,21 +61,29 @@ def commanded_inputs(schedule: OpenLoopSchedule, n_steps: int, dt_s: float) -> n
     return per_event[np.maximum(index, 0)]
 
 
-def simulate(schedule: OpenLoopSchedule, params: VehicleParams, env: Environment, x0: np.ndarray,
-             duration_s: float, dt_s: float = 0.1, log: RunLog | None = None) -> OpenLoopResult:
-    """Run the schedule for ``duration_s`` in one compiled call (`dynamics.trajectory`), then log
-    each step when ``log`` is given. Stops early, without the bad state, if the state becomes
-    non-finite."""
+def integrate(schedule: OpenLoopSchedule, params: VehicleParams, env: Environment, x0: np.ndarray,
+              duration_s: float, dt_s: float = 0.1) -> tuple[OpenLoopResult, dynamics.Trajectory, np.ndarray]:
+    """Run the schedule for ``duration_s`` in one compiled call (`dynamics.trajectory`): the
+    result, the kernel's trajectory (derivatives and wrenches, for the log) and the commanded
+    inputs. Stops early, without the bad state, if the state becomes non-finite."""
     n = int(round(duration_s / dt_s))
     commanded = commanded_inputs(schedule, n, dt_s)
     traj = dynamics.trajectory(x0, commanded, dt_s, params, env)
     records = len(traj.x)
     t_s = np.arange(records) * dt_s
     euler_rad = np.array([state.euler_rad(xi) for xi in traj.x]).reshape(records, 3)
-    if log is not None:
-        _log_records(log, traj, commanded, t_s, euler_rad, env)
     status = f"non-finite state at t = {t_s[-1] + dt_s:.1f} s" if traj.diverged else "completed"
-    return OpenLoopResult(t_s, traj.x, traj.u_applied, status, euler_rad)
+    return OpenLoopResult(t_s, traj.x, traj.u_applied, status, euler_rad), traj, commanded
+
+
+def simulate(schedule: OpenLoopSchedule, params: VehicleParams, env: Environment, x0: np.ndarray,
+             duration_s: float, dt_s: float = 0.1, log: RunLog | None = None) -> OpenLoopResult:
+    """`integrate`, then each step logged when ``log`` is given."""
+    res, traj, commanded = integrate(schedule, params, env, x0, duration_s, dt_s)
+    if log is not None:
+        assert res.euler_rad is not None
+        _log_records(log, traj, commanded, res.t_s, res.euler_rad, env)
+    return res
 
 
 def _log_records(log: RunLog, traj: dynamics.Trajectory, commanded: np.ndarray, t_s: np.ndarray,
@@ -105,22 +114,6 @@ def trajectory_stats(res: OpenLoopResult) -> dict[str, float]:
         "pitch_max_deg": float(e[:, 1].max()),
         "mean_speed_m_s": float(speed.mean()),
     }
-
-
-def csv_columns(res: OpenLoopResult) -> np.ndarray:
-    """(n, 18): every CSV column after t_s, in `CSV_COLUMNS` order (angles and rates in degrees)."""
-    x, u = res.x, res.u_applied
-    return np.column_stack((x[:, 0:3], x[:, 2], res.euler_deg, x[:, 7:10], np.degrees(x[:, 10:13]),
-                            u[:, 0], np.degrees(u[:, 1:5])))
-
-
-def write_csv(res: OpenLoopResult, path: Path) -> None:
-    """The trajectory CSV: t_s to the millisecond, every other value as Python's ``repr`` (the
-    shortest text that reads back to the same float)."""
-    with open(path, "w", newline="") as f:
-        f.write(",".join(CSV_COLUMNS) + "\r\n")
-        f.writelines(f"{t:.3f},{','.join(map(repr, row))}\r\n"
-                     for t, row in zip(res.t_s.tolist(), csv_columns(res).tolist()))
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -243,20 +236,17 @@ def run_openloop(file: str | Path, *, vehicle: str = "etv", duration_s: float | 
                    (f"mission/{path.name}", "text/csv", path.read_bytes())]
     log = RunLog(mcap_path, metadata=metadata, attachments=attachments, vehicle=params)
     try:
-        res = simulate(schedule, params, env, x0, duration, dt_s, log)
+        res, traj, commanded = integrate(schedule, params, env, x0, duration, dt_s)
+        with write_in_background(res.arrays, csv_path, png_path if plot else None,
+                                 f"{params.name} open loop, {Path(file).name}"):
+            assert res.euler_rad is not None
+            _log_records(log, traj, commanded, res.t_s, res.euler_rad, env)
+            stats = trajectory_stats(res)
+            log.close({"status": res.status, "steps": str(len(res.t_s) - 1), **{k: repr(v) for k, v in stats.items()}})
     except BaseException:
-        log.close({"status": "interrupted"})
+        if not log.closed:
+            log.close({"status": "interrupted"})
         raise
-    stats = trajectory_stats(res)
-    log.close({"status": res.status, "steps": str(len(res.t_s) - 1), **{k: repr(v) for k, v in stats.items()}})
-    with user_path(csv_path, "write the trajectory"):
-        write_csv(res, csv_path)
-    if plot:
-        from sitl.harness.figures import trajectory_figure
-
-        with user_path(png_path, "write the figure"):
-            trajectory_figure(res.t_s, res.x[:, 0:3], res.euler_deg, png_path,
-                              f"{params.name} open loop, {Path(file).name}")
     return OpenLoopOutcome(str(file), params.name, params.fin_aero.lift_model, params.fin_aero.inflow, res, stats,
                            csv_path, png_path if plot else None, mcap_path)
 

@@ -50,3 +50,32 @@ def test_openloop_bad_event_file_is_one_line_error(tmp_path, capsys):
     assert cli.main(["openloop", str(ev), "--out", str(tmp_path / "x.csv")]) == 2
     err = capsys.readouterr().err.strip()
     assert err == f"auv-sitl openloop: error: {ev}:3: column 'rudder_deg': not a number: 'x'"
+
+
+def test_openloop_unwritable_figure_is_one_line_error_and_the_log_is_closed(tmp_path, capsys):
+    """The CSV and PNG are written by a child process (trajectory_files.write_in_background): its
+    error reaches the user as the same one line, and the log the parent wrote is complete."""
+    from sitl.log.reader import is_finished
+
+    ev = tmp_path / "ev.csv"
+    ev.write_text(TABLE1)
+    out = tmp_path / "traj.csv"
+    out.with_suffix(".png").mkdir()              # a directory where the figure should go
+    assert cli.main(["openloop", str(ev), "--duration", "20", "--out", str(out)]) == 2
+    err = capsys.readouterr().err.strip()
+    assert "\n" not in err and err.startswith(f"auv-sitl openloop: error: {out.with_suffix('.png')}: cannot write the figure")
+    assert len(out.read_text().splitlines()) == 1 + 201           # the CSV came first and is whole
+    assert is_finished(out.with_suffix(".mcap"))
+
+
+def test_trajectory_files_are_the_same_from_the_child_and_in_process(tmp_path):
+    from sitl.harness import trajectory_files as tf
+
+    t = np.arange(50) * 0.1
+    x = np.random.default_rng(3).normal(size=(50, 13))
+    a = tf.TrajectoryArrays(t, x, np.degrees(x[:, 0:3]), x[:, 0:5])
+    tf.write_files(a, tmp_path / "here.csv", None, "t")
+    with tf.write_in_background(a, tmp_path / "child.csv", None, "t") as pending:
+        pass
+    assert pending.done()
+    assert (tmp_path / "here.csv").read_bytes() == (tmp_path / "child.csv").read_bytes()
