@@ -13,6 +13,7 @@ import argparse
 import os
 import platform
 import time
+from pathlib import Path
 from typing import Any
 
 import numba
@@ -20,6 +21,7 @@ import numpy as np
 
 from auvlink import mixing
 from sitl.errors import UsageError
+from sitl.harness.bench_commands import COMMANDS, compare, this_tree
 from sitl.plant import dynamics, forces, frames, state
 from sitl.plant.environment import Environment
 from sitl.plant.params import load_vehicle
@@ -144,6 +146,12 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p.add_argument("--physics-only", action="store_true", help="only the physics figures")
     p.add_argument("--no-warmup", action="store_true",
                    help="skip the compile warm-up figures (two fresh processes, one compiling the kernels: ~15 s)")
+    p.add_argument("--against", action="append", type=Path, metavar="TREE",
+                   help="time issue 11's whole commands (lawn-mower, quick_dive_turn, 2 h open loop) for this tree "
+                        "and TREE, another checkout (repeatable), interleaved (sitl/harness/bench_commands.py)")
+    p.add_argument("--only", action="append", choices=sorted(COMMANDS), help="with --against: one command (repeatable)")
+    p.add_argument("--repeats", type=int, default=3, help="with --against: timed runs per tree (default 3)")
+    p.add_argument("--cold", action="store_true", help="with --against: also one run after emptying the kernel cache")
     p.set_defaults(func=run)
     return p
 
@@ -151,10 +159,15 @@ def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> int:
     import resource
     import tempfile
-    from pathlib import Path
 
     if not (args.dt > 0 and args.time > 0 and args.steps >= 10):
         raise UsageError("--dt and --time must be > 0 and --steps >= 10")
+    if args.against:
+        if args.repeats < 1:
+            raise UsageError(f"--repeats {args.repeats}: must be >= 1")
+        compare([this_tree(), *(t.resolve() for t in args.against)], args.only or sorted(COMMANDS), args.repeats,
+                args.cold)
+        return 0
     f = physics_figures(args.vehicle, args.dt, args.time)
     print(f"machine: {platform.machine()} {platform.processor() or ''}, {os.cpu_count()} cores, load "
           f"{os.getloadavg()[0]:.1f}; python {platform.python_version()}, numpy {np.__version__}, "

@@ -7,7 +7,7 @@ from sitl.harness import bench
 
 
 def test_physics_only_bench_prints_its_figures(capsys):
-    args = argparse.Namespace(vehicle="etv", dt=0.1, time=0.05, steps=10, physics_only=True, no_warmup=True)
+    args = argparse.Namespace(vehicle="etv", dt=0.1, time=0.05, steps=10, physics_only=True, no_warmup=True, against=None)
     assert bench.run(args) == 0
     out = capsys.readouterr().out
     for label in ("RK4 steps/s", "derivative evals/s", "per force group", "peak memory"):
@@ -26,3 +26,11 @@ def test_the_floor_and_the_batch_log_figures_are_numbers(tmp_path):
     wall, beyond = handoff_us(20.0, n=50)
     assert math.isfinite(wall) and beyond == wall - 20.0
     assert math.isfinite(bench.trajectory_log_us(tmp_path / "t.mcap", n=500))
+
+
+def test_bench_against_a_directory_that_is_not_a_checkout_is_one_line_error(tmp_path, capsys):
+    from sitl import cli
+
+    assert cli.main(["bench", "--against", str(tmp_path), "--only", "quick_dive_turn"]) == 2
+    err = capsys.readouterr().err.strip()
+    assert err == f"auv-sitl bench: error: --against {tmp_path}: not a checkout of auv-sitl (no sitl/ and missions/)"

@@ -1,9 +1,9 @@
-"""The whole commands of issue 11's table, timed side by side for one or more trees.
+"""The whole commands of issue 11's table, timed side by side for this tree and others.
 
-    python bench/bench_commands.py [--repeats N] [--only NAME]... [--cold] TREE [TREE ...]
+    auv-sitl bench --against TREE [--against TREE ...] [--repeats N] [--only NAME]... [--cold]
 
-Each TREE is a checkout of auv-sitl (e.g. this one, and the commit before a change exported with
-``git worktree add /tmp/before <commit>``). Every command runs with ``PYTHONPATH=TREE`` from a
+Each TREE is a checkout of auv-sitl (e.g. the commit before a change, exported with
+``git worktree add /tmp/before <commit>``); this tree is the one ``sitl`` is imported from. Every command runs with ``PYTHONPATH=TREE`` from a
 scratch directory, so each tree's own code runs (the interpreter and packages are this venv's).
 Runs are interleaved (tree A, tree B, tree A, …) so that machine load hits both alike; the table
 gives min / median wall seconds and the child processes' peak RSS. One warm-up run of each tree
@@ -13,7 +13,6 @@ timed separately by ``--cold``, which empties the tree's ``__pycache__`` kernels
 
 from __future__ import annotations
 
-import argparse
 import os
 import shutil
 import statistics
@@ -21,6 +20,8 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+from sitl.errors import UsageError
 
 COMMANDS: dict[str, list[str]] = {
     "lawnmower_2h": ["run", "{tree}/missions/lawnmower_2h.csv", "--gcs", "none", "--no-progress"],
@@ -59,10 +60,10 @@ def _time(tree: Path, name: str) -> tuple[float, float, int]:
                            cwd=scratch, env=env, capture_output=True, text=True)
     *_, last = p.stdout.strip().splitlines() or [""]
     if not last.startswith("BENCH "):
-        raise SystemExit(f"{tree}: {name} failed:\n{p.stdout[-1000:]}\n{p.stderr[-2000:]}")
+        raise RuntimeError(f"{tree}: {name} failed:\n{p.stdout[-1000:]}\n{p.stderr[-2000:]}")
     _, rc, wall, cpu, rss = last.split()
     if int(rc) not in (0, 1):
-        raise SystemExit(f"{tree}: {name} exited {rc}:\n{p.stderr[-2000:]}")
+        raise RuntimeError(f"{tree}: {name} exited {rc}:\n{p.stderr[-2000:]}")
     return float(wall), float(cpu), int(rss)
 
 
@@ -77,16 +78,20 @@ def _clear_kernel_cache(tree: Path) -> None:
         shutil.rmtree(user_cache)
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python bench/bench_commands.py", description=__doc__.split("\n\n")[0])
-    ap.add_argument("trees", nargs="+", type=Path)
-    ap.add_argument("--repeats", type=int, default=3)
-    ap.add_argument("--only", action="append", choices=sorted(COMMANDS), help="one command (repeatable); default all")
-    ap.add_argument("--cold", action="store_true", help="also time one run after emptying the kernel cache")
-    a = ap.parse_args(argv)
-    trees = [t.resolve() for t in a.trees]
-    for name in a.only or sorted(COMMANDS):
-        if a.cold:
+def this_tree() -> Path:
+    """The checkout this ``sitl`` package was imported from."""
+    import sitl
+
+    return Path(sitl.__file__).resolve().parents[1]
+
+
+def compare(trees: list[Path], names: list[str], repeats: int = 3, cold: bool = False) -> None:
+    """Print each command's figures for each tree: runs interleaved, one warm-up run not counted."""
+    for tree in trees:
+        if not (tree / "sitl").is_dir() or not (tree / "missions").is_dir():
+            raise UsageError(f"--against {tree}: not a checkout of auv-sitl (no sitl/ and missions/)")
+    for name in names:
+        if cold:
             for tree in trees:
                 _clear_kernel_cache(tree)
                 wall, cpu, _ = _time(tree, name)
@@ -94,17 +99,12 @@ def main(argv: list[str] | None = None) -> int:
         for tree in trees:
             _time(tree, name)        # warm-up, not counted
         samples: dict[Path, list[tuple[float, float, int]]] = {t: [] for t in trees}
-        for _ in range(a.repeats):
+        for _ in range(repeats):
             for tree in trees:
                 samples[tree].append(_time(tree, name))
         for tree in trees:
             walls = [s[0] for s in samples[tree]]
             cpus = [s[1] for s in samples[tree]]
             print(f"{name:16s} {tree.name:20s} wall min {min(walls):7.2f} s, median {statistics.median(walls):7.2f} s; "
-                  f"CPU (both processes) median {statistics.median(cpus):7.2f} s; "
-                  f"peak RSS of a child {max(s[2] for s in samples[tree]) / 1024:6.0f} MB")
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+                  f"CPU (all processes) median {statistics.median(cpus):7.2f} s; "
+                  f"peak RSS of a process {max(s[2] for s in samples[tree]) / 1024:6.0f} MB", flush=True)
