@@ -96,7 +96,7 @@ class Message:
     (:func:`describe`)."""
 
     __slots__ = ("pymavlink_class", "name", "id", "crc_extra", "packer", "wire", "defaults", "record",
-                 "_n_fields", "_get", "_counts", "_arrays", "_index", "_text", "_crc_extra", "_id_lo", "_id_hi")
+                 "_n_fields", "_get", "_arrays", "_index", "_text", "_crc_extra", "_id_lo", "_id_hi")
 
     def __init__(self, pymavlink_class: type, wire: Sequence[tuple[str, int]], text_fields: Sequence[str],
                  defaults: Mapping[str, Any]) -> None:
@@ -112,8 +112,7 @@ class Message:
         self.record = record_type(self.name, self.wire)  # what :meth:`unpack` returns
         self._n_fields = len(names)
         self._get = itemgetter(*names)
-        self._counts = tuple(n for _, n in self.wire)
-        self._arrays = any(self._counts)
+        self._arrays = tuple(reversed([k for k, (_, n) in enumerate(self.wire) if n]))  # array fields, last first
         self._index: dict[str, int | slice] = {}      # field → its place in the flat values
         text: list[int] = []                           # char[n] fields: bytes on the wire, str decoded
         i = 0
@@ -141,12 +140,9 @@ class Message:
         values = self._get(fields)
         if not self._arrays:
             return self.packer.pack(*values)
-        flat: list[Any] = []
-        for value, count in zip(values, self._counts):
-            if count:
-                flat.extend(value)
-            else:
-                flat.append(value)
+        flat = list(values)
+        for i in self._arrays:   # from the last array field: the earlier positions stay put
+            flat[i:i + 1] = flat[i]
         return self.packer.pack(*flat)
 
     def pack(self, mav: mavlink2.MAVLink, **fields: Any) -> bytes:

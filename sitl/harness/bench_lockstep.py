@@ -232,9 +232,7 @@ def component_costs(params, env: Environment, n: int) -> dict[str, float]:
     step_bytes = codec.encode_step(frame, truth, sim_tx, heartbeat=False)
     reply_bytes = codec.encode_reply(0, CONTROLS, ap, ap_status=[0.0] * 58)
     out: dict[str, float] = {}
-    xs, us = x.tolist(), u.tolist()
-    out["physics: sensor-path derivative"] = per_call_us(lambda: dynamics.specific_force_f(
-        xs, dynamics.derivatives_flat(xs, us, params, env), env.g_m_s2), n)
+    out["physics: sensor-path derivative"] = per_call_us(lambda: dynamics.sensor_path(x, u, params, env), n)
     out["physics: RK4 step + its evaluation"] = per_call_us(
         lambda: dynamics.step_with_evaluation(0.0, x, u, h, params, env), n)
     out["actuators"] = per_call_us(lambda: actuators.actuator_step(u, actuators.commanded_from_normalized(

@@ -21,7 +21,8 @@ import numpy as np
 
 from sitl.plant import actuators
 from sitl.plant.environment import Environment
-from sitl.plant.model import equations_of_motion, rk4_kernel, specific_force, trajectory_kernel
+from sitl.plant.model import equations_of_motion, rk4_kernel, sensor_path as sensor_path_kernel, specific_force, \
+    trajectory_kernel
 from sitl.plant.packing import vehicle_kernel_args, water_kernel_args
 from sitl.plant.params import VehicleParams
 
@@ -69,21 +70,17 @@ def derivatives(t: float, x: np.ndarray, u: np.ndarray, params: VehicleParams, e
     return equations_of_motion(_array(x), _array(u), vehicle_kernel_args(params), water_kernel_args(env))[0]
 
 
-def derivatives_flat(x: list[float], u: list[float], params: VehicleParams, env: Environment) -> list[float]:
-    """:func:`derivatives` on float lists (x 13, u 5): the SITL loop's sensor path."""
-    return derivatives(0.0, np.array(x), np.array(u), params, env).tolist()
-
-
 def specific_force_body(x: np.ndarray, x_dot: np.ndarray, env: Environment) -> np.ndarray:
     """What an ideal accelerometer at the CB reads (m/s², body FRD): the inertial acceleration of
     the CB minus gravity, ``v̇ + ω × v − R_nbᵀ g``; ≈ (0, 0, −g) at rest."""
     return specific_force(_array(x), _array(x_dot), float(env.g_m_s2))
 
 
-def specific_force_f(x: list[float], x_dot: list[float], g_m_s2: float) -> tuple[float, float, float]:
-    """:func:`specific_force_body` on float lists."""
-    f = specific_force(np.array(x), np.array(x_dot), float(g_m_s2))
-    return f[0], f[1], f[2]
+def sensor_path(x: np.ndarray, u: np.ndarray, params: VehicleParams, env: Environment) -> tuple[np.ndarray, np.ndarray]:
+    """(ẋ (13,), specific force (3,) m/s² body FRD) at (x, u) in one compiled call: the SITL
+    loop's sensor path, bit for bit :func:`derivatives` then :func:`specific_force_body`."""
+    return sensor_path_kernel(_array(x), _array(u), vehicle_kernel_args(params), water_kernel_args(env),
+                              float(env.g_m_s2))
 
 
 def step_with_evaluation(t: float, x: np.ndarray, u: np.ndarray, h: float, params: VehicleParams,

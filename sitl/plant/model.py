@@ -410,6 +410,35 @@ def specific_force(x: np.ndarray, x_dot: np.ndarray, g_m_s2: float) -> np.ndarra
     return x_dot[7:10] + cross(x[10:13], x[7:10]) - g_m_s2 * R_nb_of(x[3:7])[2]
 
 
+@njit(cache=True)
+def sensor_path(x: np.ndarray, u: np.ndarray, vehicle: tuple, water: tuple,
+                g_m_s2: float) -> tuple[np.ndarray, np.ndarray]:
+    """(ẋ (13,), specific force (3,) m/s² body FRD) at (x, u): `equations_of_motion` then
+    `specific_force`, one call for the SITL loop's sensor path (`dynamics.sensor_path`)."""
+    x_dot = equations_of_motion(x, u, vehicle, water)[0]
+    return x_dot, specific_force(x, x_dot, g_m_s2)
+
+
+# --- HIL integer fields (sitl/sim/hil/codec.py) -----------------------------------------------
+
+@njit(cache=True)
+def saturating_round(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
+    """Each value rounded half to even (Python's ``round``) and saturated into its integer field
+    [lo, hi] (±inf to the bound); NaN → 0. int64 out."""
+    out = np.empty(len(values), dtype=np.int64)
+    for i in range(len(values)):
+        v = values[i]
+        if v != v:
+            out[i] = 0
+        elif v >= hi[i]:
+            out[i] = int(hi[i])
+        elif v <= lo[i]:
+            out[i] = int(lo[i])
+        else:
+            out[i] = int(np.rint(v))
+    return out
+
+
 # --- actuators (sitl/plant/actuators.py) and the open-loop trajectory (§4.3) -------------------
 
 @njit(cache=True)

@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import math
 from dataclasses import dataclass, field
-from typing import Any, Mapping
+from typing import Any, Mapping, Sequence
 
 import numpy as np
 
@@ -226,7 +226,7 @@ class SensorFrame:
     altimeter: AltimeterSample | None
     accel_bias_m_s2: np.ndarray
     gyro_bias_rad_s: np.ndarray
-    noise: Mapping[str, tuple[float, ...]]
+    noise: Mapping[str, Sequence[float]]   # the draws as they were made (arrays or tuples; floats in `to_log`)
 
     def to_log(self) -> dict[str, Any]:
         """JSON-ready mapping per sensor for `RunLog.log_sensors` (no NaN: absent = valid false)."""
@@ -248,11 +248,11 @@ class SensorFrame:
                        "altitude_m": d.altitude_m} if d else {"valid": False})
         a = self.altimeter
         out["altimeter"] = ({"valid": True, "distance_m": a.distance_m} if a else {"valid": False})
-        out["noise"] = {k: list(v) for k, v in self.noise.items()}
+        out["noise"] = {k: _fl(v) for k, v in self.noise.items()}
         return out
 
 
-def _fl(v: np.ndarray) -> list[float]:
+def _fl(v: Sequence[float] | np.ndarray) -> list[float]:
     return [float(a) for a in v]
 
 
@@ -298,7 +298,7 @@ def sample_sensors(step: int, t_s: float, dt_s: float, x: np.ndarray, specific_f
     depth = st.depth_m(x)
     omega_body = np.asarray(x[st.OMEGA], dtype=float)
     v_body = np.asarray(x[st.VEL], dtype=float)
-    noise: dict[str, Any] = {}  # name -> the noise drawn (array or tuple)
+    noise: dict[str, Sequence[float]] = {}  # name -> the noise drawn (array or tuple)
     fields = 0
     s = sensor_state
 
@@ -352,7 +352,7 @@ def sample_sensors(step: int, t_s: float, dt_s: float, x: np.ndarray, specific_f
         if sp.has_dvl:
             n_dvl = _noise(rngs.dvl, sp.dvl_noise_m_s, 3, on)
             dvl = DvlSample(v_body + n_dvl, sp.dvl_noise_m_s, float(altitude))
-            noise["dvl_m_s"] = tuple(n_dvl)
+            noise["dvl_m_s"] = n_dvl
         if sp.has_altimeter:
             n_alt = _noise(rngs.altimeter, sp.altimeter_noise_m, 1, on)[0]
             dist = min(max(altitude + n_alt, sp.dvl_min_altitude_m), sp.dvl_max_altitude_m)
@@ -369,8 +369,8 @@ def sample_sensors(step: int, t_s: float, dt_s: float, x: np.ndarray, specific_f
         lat, lon, alt_m = env.ned_to_geodetic(pos)
         gps = GpsFix(float(lat), float(lon), float(alt_m), R_nb @ v_body + n_vel,
                      sp.gps_hdop, sp.gps_vdop, int(sp.gps_satellites))
-        noise["gps_pos_ned_m"] = tuple(n_pos)
-        noise["gps_vel_ned_m_s"] = tuple(n_vel)
+        noise["gps_pos_ned_m"] = n_pos
+        noise["gps_vel_ned_m_s"] = n_vel
 
     s = SensorState(accel_bias, gyro_bias, last_imu, accel, gyro, mag, baro)  # the state after step k
     frame = SensorFrame(step=step, t_s=t_s, time_usec=time_usec, accel_m_s2=accel, gyro_rad_s=gyro,
@@ -378,6 +378,5 @@ def sample_sensors(step: int, t_s: float, dt_s: float, x: np.ndarray, specific_f
                         temperature_c=float(baro[2]), fields_updated=fields, gps=gps, dvl=dvl,
                         altimeter=alt, accel_bias_m_s2=sensor_state.accel_bias_m_s2,
                         gyro_bias_rad_s=sensor_state.gyro_bias_rad_s,
-                        noise={k: tuple(v.tolist()) if type(v) is np.ndarray else tuple(float(a) for a in v)
-                               for k, v in noise.items()})
+                        noise=noise)
     return frame, s

@@ -209,7 +209,6 @@ class _Loop:
 
     h: float                      # step, s
     dt_us: int
-    g_m_s2: float
     current_zero: bool
     hpa_to_m: float
     rngs: SensorRngs
@@ -245,6 +244,7 @@ class SitlRunner:
         self.cfg = config
         self.transport = transport
         self.log: RunLogLike = log if log is not None else NullLog()
+        self._recording = not isinstance(self.log, NullLog)   # else no step records are built at all
         self.x0 = np.array(st.make_state() if x0 is None else x0, dtype=float)
         self.stop = stop
         self.warn_fn = warn if warn is not None else (lambda text: print(f"auv-sitl: {text}", file=sys.stderr))
@@ -371,12 +371,12 @@ class SitlRunner:
     def _exchange_lockstep(self, k: int, t_us: int, datagram: bytes) -> codec.Reply:
         """Send step k and wait for the reply echoing t_k; resend on the adaptive timeout
         (`sitl.sim.resend`: from the measured round trip, doubling per resend, at most the reply
-        timeout) byte for byte, or re-signed; lost after reply_timeout × (max_retries + 1)."""
+        timeout) byte for byte, or re-signed; lost after reply_timeout × (max_retries + 1).
+        The wall clock is read once per pass (the deadlines are absolute times)."""
         first = not self._replied_once
         budget_s = self.cfg.connect_timeout_s if first else self.cfg.reply_timeout_s * (self.cfg.max_retries + 1)
-        budget = clock.Deadline(budget_s, self.now_fn)
         sent_at = self.now_fn()
-        resend = clock.Deadline(self._resend.timeout_s(0), self.now_fn)
+        give_up_at, resend_at = sent_at + budget_s, sent_at + self._resend.timeout_s(0)
         self._send(datagram)
         if self._resend.redundant and not first:
             datagram = self._send_again(datagram)
@@ -385,18 +385,19 @@ class SitlRunner:
         tries = 1
         while True:
             self._check_stop()
-            if budget.expired():
+            now = self.now_fn()
+            if now >= give_up_at:
                 what = "first reply (connect timeout)" if first else f"reply after {tries} tries"
                 raise _Stop(ExitStatus.AUTOPILOT_LOST,
                             f"no HIL_ACTUATOR_CONTROLS for step {k} (time_usec={t_us}): {what}, "
                             f"{budget_s:g} s of wall time")
-            if resend.expired():
+            if now >= resend_at:
                 datagram = self._send_again(datagram)
                 tries += 1
                 self.stats.resends += 1
                 self._warn("resend", f"resent step {k} (time_usec={t_us}), try {tries}")
-                resend.restart(self._resend.timeout_s(tries - 1))
-            reply = self._receive(min(resend.remaining_s(), budget.remaining_s()))
+                resend_at = now + self._resend.timeout_s(tries - 1)
+            reply = self._receive(min(resend_at, give_up_at) - now)
             if reply is not None and self._classify(reply, t_us):
                 if tries == 1 and not first:
                     self._resend.sample(self.now_fn() - sent_at)   # Karn: only unambiguous round trips
@@ -478,7 +479,7 @@ class SitlRunner:
         rngs = SensorRngs.spawn(np.random.default_rng(cfg.seed))
         zeros = np.zeros(st.NU_INPUT)
         return _Loop(
-            h=cfg.dt_s, dt_us=round(cfg.dt_s * 1e6), g_m_s2=env.g_m_s2, current_zero=env.current.is_zero,
+            h=cfg.dt_s, dt_us=round(cfg.dt_s * 1e6), current_zero=env.current.is_zero,
             hpa_to_m=100.0 / (env.rho_kg_m3 * env.g_m_s2), rngs=rngs,
             sensor_state=initial_sensor_state(self.sp, rngs), x=self.x0.copy(), act=zeros, applied=zeros,
             fault_events=faults.transitions() if faults else [], frng=fault_rng(cfg.seed) if faults else None,
@@ -518,19 +519,17 @@ class SitlRunner:
         compilation (≈ 13 s CPU) — happen before the autopilot is waited for, not between two
         of its frames (where a compile outlasts its LINK_TIMEOUT_S on a loaded machine)."""
         x, u = loop.x, loop.applied
-        xs = x.tolist()
-        dynamics.specific_force_f(xs, dynamics.derivatives_flat(xs, u.tolist(), self.params, self.env), loop.g_m_s2)
+        dynamics.sensor_path(x, u, self.params, self.env)
         actuators.actuator_step(loop.act, u, loop.h, self.params)
         dynamics.step_with_evaluation(0.0, x, u, loop.h, self.params, self.env)
         st.R_nb(x)
 
     # -- the steps of one loop pass, in order
-    def _sense(self, loop: _Loop, k: int, t: float, t_us: int) -> tuple[list[float], Any, np.ndarray, Any]:
+    def _sense(self, loop: _Loop, k: int, t: float, t_us: int) -> tuple[list[float], np.ndarray, np.ndarray, Any]:
         """Sensors from the truth state, accelerations with the actuators held so far (faults applied):
         (state as floats, ẋ, specific force body m/s², the sensor frame)."""
         xs = loop.x.tolist()
-        x_dot_now = dynamics.derivatives_flat(xs, loop.applied.tolist(), self.params, self.env)
-        f_body = np.array(dynamics.specific_force_f(xs, x_dot_now, loop.g_m_s2))
+        x_dot_now, f_body = dynamics.sensor_path(loop.x, loop.applied, self.params, self.env)
         if not _finite(f_body):
             raise _Stop(ExitStatus.NON_FINITE_STATE, f"non-finite accelerations at step {k} "
                                                     f"(t={t:.3f} s)")
@@ -542,12 +541,12 @@ class SitlRunner:
             frame = apply_sensor_faults(frame, t_us, self.faults, loop.frng, loop.hpa_to_m)
         return xs, x_dot_now, f_body, frame
 
-    def _step_datagram(self, loop: _Loop, t_us: int, xs: list[float], x_dot_now: Any, f_body: np.ndarray,
+    def _step_datagram(self, loop: _Loop, t_us: int, xs: list[float], x_dot_now: np.ndarray, f_body: np.ndarray,
                        frame: Any) -> tuple[bytes, float, float, np.ndarray]:
         """Step k's HIL datagram (sensors, truth, a HEARTBEAT when due), with lat, lon deg and v_ned m/s."""
         x, env = loop.x, self.env
         lat, lon, _alt = env.ned_to_geodetic(xs)
-        vel_ned = np.array(x_dot_now[0:3])  # R_nb v_body
+        vel_ned = x_dot_now[0:3]  # R_nb v_body
         if loop.current_zero:
             speed_water = math.sqrt(xs[7] * xs[7] + xs[8] * xs[8] + xs[9] * xs[9])
         else:
@@ -588,13 +587,15 @@ class SitlRunner:
                 commanded: np.ndarray, frame: Any, reply: codec.Reply | None) -> Sequence[float] | None:
         """Step k's log records (its HIL datagrams both ways first), deferred until step k+1's
         datagram is sent, so that the log is written while the autopilot computes its answer
-        (every exit path flushes it); the HIL
-        scaling checked on the first AP_STATUS. Returns this step's AP_STATUS (or None)."""
+        (every exit path flushes it); none without a log. The HIL scaling is checked on the first
+        AP_STATUS. Returns this step's AP_STATUS (or None)."""
         ap_status = reply.ap_status if (reply is not None and reply.ap_status is not None
                                         and reply.time_usec == t_us) else None
-        self._pending_log = functools.partial(
-            self._log_step, self._take_datagrams(), k, t, loop.x, ev, down_m, lat, lon, vel_ned, controls, mode,
-            flags, commanded, loop.applied, frame, ap_status)
+        datagrams = self._take_datagrams()
+        if self._recording:
+            self._pending_log = functools.partial(
+                self._log_step, datagrams, k, t, loop.x, ev, down_m, lat, lon, vel_ned, controls, mode,
+                flags, commanded, loop.applied, frame, ap_status)
         if ap_status is not None and not self._scaling_checked:
             self._scaling_checked = True
             fins_deg = [math.degrees(f.max_deflection_rad) for f in self.params.fins]

@@ -20,6 +20,7 @@ from auvlink import wire
 from auvlink.controls import N_CONTROLS
 from auvlink.ids import AP_AUTOPILOT, AP_MAV_TYPE, SIM_AUTOPILOT, SIM_COMPID, SIM_MAV_TYPE, SIM_SYSID
 from auvlink.status import AP_STATUS_ARRAY_ID, AP_STATUS_LEN, AP_STATUS_NAME, status_array
+from sitl.plant.model import saturating_round
 from sitl.plant.sensors import SensorFrame
 
 G0_M_S2 = 9.80665                     # standard gravity, for the mG fields of HIL_STATE_QUATERNION
@@ -49,33 +50,26 @@ class Truth:
     specific_force_body_m_s2: np.ndarray  # (3,)
 
 
-def _clamp_int(v: float, lo: int, hi: int) -> int:
-    """Round and saturate into an integer field; NaN → 0 (the runner stops on non-finite state)."""
-    if lo <= v <= hi:  # the usual case (False for NaN)
-        return int(round(v))
-    if v != v:
-        return 0
-    return int(min(hi, max(lo, round(v)))) if math.isfinite(v) else (hi if v > 0 else lo)
+_I16, _I32 = (-32768, 32767), (-(2**31), 2**31 - 1)
 
 
-def _i16(v: float) -> int:
-    return _clamp_int(v, -32768, 32767)
+def _bounds(*fields: tuple[int, int]) -> tuple[np.ndarray, np.ndarray]:
+    """(lo, hi) arrays of a message's integer fields, in the order its values are given."""
+    return np.array([f[0] for f in fields], dtype=float), np.array([f[1] for f in fields], dtype=float)
 
 
-def _u16(v: float, cap: int = 65534) -> int:
-    return _clamp_int(v, 0, cap)
+def _integers(values: Sequence[float], bounds: tuple[np.ndarray, np.ndarray]) -> list[int]:
+    """The values rounded (half to even) and saturated into their integer fields; NaN → 0 (the
+    runner stops on a non-finite state). One compiled call per message (`model.saturating_round`)."""
+    return saturating_round(np.array(values, dtype=float), *bounds).tolist()
 
 
-def _i32(v: float) -> int:
-    return _clamp_int(v, -(2**31), 2**31 - 1)
-
-
-def _floats(a: Any) -> list[float]:
-    return np.asarray(a, dtype=float).reshape(-1).tolist()
-
-
-def _f(v: Any) -> float:
-    return float(v)
+# lat, lon, alt, vx, vy, vz, ind_airspeed = true_airspeed, xacc, yacc, zacc
+_STATE_FIELDS = _bounds(_I32, _I32, _I32, _I16, _I16, _I16, (0, 65534), _I16, _I16, _I16)
+# lat, lon, alt, eph, epv, vel, vn, ve, vd, cog
+_GPS_FIELDS = _bounds(_I32, _I32, _I32, (0, 65534), (0, 65534), (0, 65534), _I16, _I16, _I16, (0, 35999))
+# min_distance, max_distance, current_distance
+_DISTANCE_FIELDS = _bounds((0, 65534), (0, 65534), (0, 65534))
 
 
 def encode_step(frame: SensorFrame, truth: Truth, mav: mavlink2.MAVLink, *, heartbeat: bool) -> bytes:
@@ -93,38 +87,41 @@ def encode_step(frame: SensorFrame, truth: Truth, mav: mavlink2.MAVLink, *, hear
         parts.append(_odometry(t_us, frame.dvl, mav))
     if frame.altimeter is not None:
         parts.append(_distance(t_us, frame.altimeter, mav))
-    ax, ay, az = _floats(frame.accel_m_s2)
-    gx, gy, gz = _floats(frame.gyro_rad_s)
-    mx, my, mz = _floats(frame.mag_gauss)
+    ax, ay, az = np.asarray(frame.accel_m_s2, dtype=float).tolist()
+    gx, gy, gz = np.asarray(frame.gyro_rad_s, dtype=float).tolist()
+    mx, my, mz = np.asarray(frame.mag_gauss, dtype=float).tolist()
     parts.append(wire.HIL_SENSOR.pack(
         mav, time_usec=t_us, xacc=ax, yacc=ay, zacc=az, xgyro=gx, ygyro=gy, zgyro=gz, xmag=mx, ymag=my, zmag=mz,
-        abs_pressure=_f(frame.abs_pressure_hpa), diff_pressure=0.0, pressure_alt=_f(frame.pressure_alt_m),
-        temperature=_f(frame.temperature_c), fields_updated=int(frame.fields_updated), id=0))
+        abs_pressure=float(frame.abs_pressure_hpa), diff_pressure=0.0, pressure_alt=float(frame.pressure_alt_m),
+        temperature=float(frame.temperature_c), fields_updated=int(frame.fields_updated), id=0))
     return b"".join(parts)
 
 
 def _state_quaternion(t_us: int, truth: Truth, mav: mavlink2.MAVLink) -> bytes:
     """HIL_STATE_QUATERNION: truth (velocities cm/s, specific force mG, lat/lon degE7, alt mm)."""
-    sf = [a / G0_M_S2 * 1000.0 for a in np.asarray(truth.specific_force_body_m_s2, dtype=float).tolist()]
-    v = [a * 100.0 for a in np.asarray(truth.vel_ned_m_s, dtype=float).tolist()]
-    spd = _u16(truth.speed_through_water_m_s * 100.0)
-    p, q, r = _floats(truth.omega_body_rad_s)
+    vn, ve, vd = np.asarray(truth.vel_ned_m_s, dtype=float).tolist()
+    fx, fy, fz = np.asarray(truth.specific_force_body_m_s2, dtype=float).tolist()
+    spd = truth.speed_through_water_m_s * 100.0
+    lat, lon, alt, vx, vy, vz, airspeed, xacc, yacc, zacc = _integers(
+        (truth.lat_deg * 1e7, truth.lon_deg * 1e7, truth.alt_m * 1000.0, vn * 100.0, ve * 100.0, vd * 100.0, spd,
+         fx / G0_M_S2 * 1000.0, fy / G0_M_S2 * 1000.0, fz / G0_M_S2 * 1000.0), _STATE_FIELDS)
+    p, q, r = np.asarray(truth.omega_body_rad_s, dtype=float).tolist()
     return wire.HIL_STATE_QUATERNION.pack(
-        mav, time_usec=t_us, attitude_quaternion=_floats(truth.q_nb), rollspeed=p, pitchspeed=q, yawspeed=r,
-        lat=_i32(truth.lat_deg * 1e7), lon=_i32(truth.lon_deg * 1e7), alt=_i32(truth.alt_m * 1000.0),
-        vx=_i16(v[0]), vy=_i16(v[1]), vz=_i16(v[2]), ind_airspeed=spd, true_airspeed=spd,
-        xacc=_i16(sf[0]), yacc=_i16(sf[1]), zacc=_i16(sf[2]))
+        mav, time_usec=t_us, attitude_quaternion=np.asarray(truth.q_nb, dtype=float).tolist(), rollspeed=p,
+        pitchspeed=q, yawspeed=r, lat=lat, lon=lon, alt=alt, vx=vx, vy=vy, vz=vz, ind_airspeed=airspeed,
+        true_airspeed=airspeed, xacc=xacc, yacc=yacc, zacc=zacc)
 
 
 def _gps(t_us: int, g: Any, mav: mavlink2.MAVLink) -> bytes:
     """HIL_GPS: a 3D fix; course over ground unknown (65535) below 5 cm/s."""
     vn, ve, vd = (float(a) for a in g.vel_ned_m_s)
     ground = math.hypot(vn, ve)
-    cog = _u16(math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0, 35999) if ground > 0.05 else 65535
+    lat, lon, alt, eph, epv, vel, vn_cm, ve_cm, vd_cm, cog = _integers(
+        (g.lat_deg * 1e7, g.lon_deg * 1e7, g.alt_m * 1000.0, g.hdop * 100.0, g.vdop * 100.0, ground * 100.0,
+         vn * 100.0, ve * 100.0, vd * 100.0, math.degrees(math.atan2(ve, vn)) % 360.0 * 100.0), _GPS_FIELDS)
     return wire.HIL_GPS.pack(
-        mav, time_usec=t_us, fix_type=3, lat=_i32(g.lat_deg * 1e7), lon=_i32(g.lon_deg * 1e7),
-        alt=_i32(g.alt_m * 1000.0), eph=_u16(g.hdop * 100.0), epv=_u16(g.vdop * 100.0), vel=_u16(ground * 100.0),
-        vn=_i16(vn * 100.0), ve=_i16(ve * 100.0), vd=_i16(vd * 100.0), cog=cog, satellites_visible=int(g.satellites))
+        mav, time_usec=t_us, fix_type=3, lat=lat, lon=lon, alt=alt, eph=eph, epv=epv, vel=vel, vn=vn_cm, ve=ve_cm,
+        vd=vd_cm, cog=cog if ground > 0.05 else 65535, satellites_visible=int(g.satellites))
 
 
 def _odometry(t_us: int, d: Any, mav: mavlink2.MAVLink) -> bytes:
@@ -134,7 +131,7 @@ def _odometry(t_us: int, d: Any, mav: mavlink2.MAVLink) -> bytes:
     vel_cov = [0.0] * 21
     vel_cov[0] = vel_cov[6] = vel_cov[11] = var          # u, v, w diagonal of the 6×6 triangle
     vel_cov[15] = vel_cov[18] = vel_cov[20] = nan        # rates unknown
-    u, v, w = (_f(a) for a in d.v_body_m_s)
+    u, v, w = (float(a) for a in d.v_body_m_s)
     return wire.ODOMETRY.pack(
         mav, time_usec=t_us, frame_id=MAV_FRAME_BODY_FRD, child_frame_id=MAV_FRAME_BODY_FRD, x=nan, y=nan, z=nan,
         q=[nan] * 4, vx=u, vy=v, vz=w, rollspeed=nan, pitchspeed=nan, yawspeed=nan,
@@ -145,10 +142,11 @@ def _odometry(t_us: int, d: Any, mav: mavlink2.MAVLink) -> bytes:
 def _distance(t_us: int, a: Any, mav: mavlink2.MAVLink) -> bytes:
     """DISTANCE_SENSOR (the altimeter): cm above the seafloor, looking down."""
     cov = min(254, round((a.sigma_m * 100.0) ** 2))
+    min_cm, max_cm, dist_cm = _integers((a.min_m * 100.0, a.max_m * 100.0, a.distance_m * 100.0), _DISTANCE_FIELDS)
     return wire.DISTANCE_SENSOR.pack(
-        mav, time_boot_ms=t_us // 1000, min_distance=_u16(a.min_m * 100.0), max_distance=_u16(a.max_m * 100.0),
-        current_distance=_u16(a.distance_m * 100.0), type=mavlink2.MAV_DISTANCE_SENSOR_ULTRASOUND, id=0,
-        orientation=mavlink2.MAV_SENSOR_ROTATION_PITCH_270, covariance=cov)
+        mav, time_boot_ms=t_us // 1000, min_distance=min_cm, max_distance=max_cm, current_distance=dist_cm,
+        type=mavlink2.MAV_DISTANCE_SENSOR_ULTRASOUND, id=0, orientation=mavlink2.MAV_SENSOR_ROTATION_PITCH_270,
+        covariance=cov)
 
 
 @dataclass(frozen=True)
