@@ -226,7 +226,7 @@ class SensorFrame:
     altimeter: AltimeterSample | None
     accel_bias_m_s2: np.ndarray
     gyro_bias_rad_s: np.ndarray
-    noise: Mapping[str, Sequence[float]]   # the draws as they were made (arrays or tuples; floats in `to_log`)
+    noise: Mapping[str, Sequence[float] | np.ndarray]   # the draws as they were made (arrays or tuples; floats in `to_log`)
 
     def to_log(self) -> dict[str, Any]:
         """JSON-ready mapping per sensor for `RunLog.log_sensors` (no NaN: absent = valid false)."""
@@ -298,7 +298,7 @@ def sample_sensors(step: int, t_s: float, dt_s: float, x: np.ndarray, specific_f
     depth = st.depth_m(x)
     omega_body = np.asarray(x[st.OMEGA], dtype=float)
     v_body = np.asarray(x[st.VEL], dtype=float)
-    noise: dict[str, Sequence[float]] = {}  # name -> the noise drawn (array or tuple)
+    noise: dict[str, Sequence[float] | np.ndarray] = {}  # name -> the noise drawn (array or tuple)
     fields = 0
     s = sensor_state
 

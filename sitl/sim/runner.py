@@ -397,7 +397,8 @@ class SitlRunner:
                 self.stats.resends += 1
                 self._warn("resend", f"resent step {k} (time_usec={t_us}), try {tries}")
                 resend_at = now + self._resend.timeout_s(tries - 1)
-            reply = self._receive(min(resend_at, give_up_at) - now)
+            # waits in whole ms (a resend at most 1 ms late): the socket's timeout rarely changes
+            reply = self._receive(math.ceil((min(resend_at, give_up_at) - now) * 1e3) * 1e-3)
             if reply is not None and self._classify(reply, t_us):
                 if tries == 1 and not first:
                     self._resend.sample(self.now_fn() - sent_at)   # Karn: only unambiguous round trips

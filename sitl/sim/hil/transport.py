@@ -6,6 +6,7 @@ Whole datagrams only: one `send` is one step's frames; one `recv` returns one da
 from __future__ import annotations
 
 import socket
+import struct
 import sys
 from dataclasses import dataclass
 from typing import Callable
@@ -41,7 +42,7 @@ class UdpTransport:
         self.peer: Address | None = None
         self.foreign = 0
         self._warn = warn if warn is not None else (lambda text: print(f"auv-sitl: {text}", file=sys.stderr))
-        self._timeout: float | None = -1.0
+        self._timeout = 0.0   # SO_RCVTIMEO, s (0: not set, the socket blocks)
 
     @property
     def address(self) -> Address:
@@ -65,15 +66,21 @@ class UdpTransport:
         return True
 
     def recv(self, timeout_s: float) -> Datagram | None:
-        """One datagram, or None after `timeout_s` wall seconds (0 = poll) or for a datagram
-        from an address other than the peer."""
-        timeout = max(0.0, timeout_s)
-        if timeout != self._timeout:
-            self._sock.settimeout(timeout)
-            self._timeout = timeout
+        """One datagram, or None after `timeout_s` wall seconds (≤ 0 = poll) or for a datagram
+        from an address other than the peer. The socket stays blocking with the timeout as
+        ``SO_RCVTIMEO``, set only when it changes, so a wait is one system call (a Python socket
+        timeout costs a mode switch and a ``poll`` before each receive)."""
         try:
-            data, source = self._sock.recvfrom(MAX_DATAGRAM)
-        except (socket.timeout, BlockingIOError, InterruptedError):
+            if timeout_s <= 0.0:
+                data, source = self._sock.recvfrom(MAX_DATAGRAM, socket.MSG_DONTWAIT)
+            else:
+                if timeout_s != self._timeout:
+                    usec = max(1, round(timeout_s * 1e6))   # a zero timeval would wait forever
+                    self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO,
+                                          struct.pack("@ll", usec // 1_000_000, usec % 1_000_000))
+                    self._timeout = timeout_s
+                data, source = self._sock.recvfrom(MAX_DATAGRAM)
+        except (BlockingIOError, InterruptedError):
             return None
         except OSError:
             # e.g. ICMP port-unreachable reported on some platforms: not a datagram
