@@ -171,14 +171,17 @@ class LoopTransport:
         self._tx = codec.make_mav(1, 1)
         self._pending = [codec.encode_autopilot_heartbeat(self._tx)]
         self._status = [0.0] * 58
+        self.responder_cpu_s = 0.0   # CPU spent answering (the responder's share of a run)
 
     def set_peer(self, addr: tuple[str, int]) -> None:
         self.peer = addr
 
     def send(self, data: bytes) -> bool:
+        c0 = time.process_time()
         t_us = _step_time_usec(data)
         if t_us is not None:
             self._pending.append(codec.encode_reply(t_us, CONTROLS, self._tx, ap_status=self._status))
+        self.responder_cpu_s += time.process_time() - c0
         return True
 
     def recv(self, timeout_s: float) -> Datagram | None:
@@ -190,16 +193,23 @@ class LoopTransport:
 
 def in_process_us(params, env: Environment, steps: int, log_path: Path | None) -> float:
     """CPU µs per step of a lockstep run against `LoopTransport` (includes its reply encoding)."""
+    return in_process_split_us(params, env, steps, log_path)[0]
+
+
+def in_process_split_us(params, env: Environment, steps: int, log_path: Path | None) -> tuple[float, float]:
+    """(CPU µs per step of a lockstep run against `LoopTransport`, of which its answering)."""
     config = RunConfig(dt_s=0.1, duration_s=steps * 0.1)
     sp = SensorParams()
     x0 = st.make_state(pos_ned_m=(0, 0, 10.0))
     log = (RunLog(log_path, metadata={"sitl.run": run_metadata(params, env, sp, config, x0, "udp:bench")},
                   now_fn=clock.monotonic) if log_path else NullLog())
+    transport = LoopTransport()
     c0 = time.process_time()
     # SitlRunner's `transport` is annotated as the concrete UdpTransport (sitl/sim/runner.py);
     # LoopTransport has its interface. warn_unused_ignores flags this once runner.py takes a Protocol.
-    result = SitlRunner(params, env, sp, config, LoopTransport(), log, x0=x0).run()  # type: ignore[arg-type]
-    return (time.process_time() - c0) / max(1, result.steps) * 1e6
+    result = SitlRunner(params, env, sp, config, transport, log, x0=x0).run()  # type: ignore[arg-type]
+    n = max(1, result.steps)
+    return (time.process_time() - c0) / n * 1e6, transport.responder_cpu_s / n * 1e6
 
 
 def per_call_us(fn: Callable[[], object], n: int) -> float:
@@ -291,10 +301,11 @@ def main(argv: list[str] | None = None) -> int:
     print(f"lockstep, no logging        : {rate_nolog:8.0f} steps/s  ({us_nolog:7.1f} µs/step wall; "
           f"simulator CPU {cpu_nolog:.1f} µs/step)")
     with tempfile.TemporaryDirectory() as tmp:
-        inproc_log = in_process_us(params, env, args.steps, Path(tmp) / "inproc.mcap")
-    inproc_nolog = in_process_us(params, env, args.steps, None)
+        inproc_log, answer_log = in_process_split_us(params, env, args.steps, Path(tmp) / "inproc.mcap")
+    inproc_nolog, answer_nolog = in_process_split_us(params, env, args.steps, None)
     print(f"in-process lockstep (no sockets): {inproc_log:7.1f} µs/step CPU with logging, {inproc_nolog:7.1f} "
-          f"without  (2 h = 72,000 steps: {72000 * inproc_log * 1e-6:.0f} s of simulator CPU)")
+          f"without  (2 h = 72,000 steps: {72000 * inproc_log * 1e-6:.0f} s of simulator CPU); of which the "
+          f"in-process responder {answer_log:.1f} / {answer_nolog:.1f}")
     for work in (0.0, 150.0):
         wall, beyond = handoff_us(work)
         print(f"UDP round trip between two processes, {work:3.0f} µs CPU each side: {wall:7.1f} µs wall "
