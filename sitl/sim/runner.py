@@ -524,6 +524,7 @@ class SitlRunner:
         actuators.actuator_step(loop.act, u, loop.h, self.params)
         dynamics.step_with_evaluation(0.0, x, u, loop.h, self.params, self.env)
         st.R_nb(x)
+        codec.warm_up()
 
     # -- the steps of one loop pass, in order
     def _sense(self, loop: _Loop, k: int, t: float, t_us: int) -> tuple[list[float], np.ndarray, np.ndarray, Any]:

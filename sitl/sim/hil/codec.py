@@ -72,6 +72,11 @@ _GPS_FIELDS = _bounds(_I32, _I32, _I32, (0, 65534), (0, 65534), (0, 65534), _I16
 _DISTANCE_FIELDS = _bounds((0, 65534), (0, 65534), (0, 65534))
 
 
+def warm_up() -> None:
+    """Load (or, with an empty cache, compile) the codec's kernel now rather than at the first step."""
+    _integers((0.0,) * 3, _DISTANCE_FIELDS)
+
+
 def encode_step(frame: SensorFrame, truth: Truth, mav: mavlink2.MAVLink, *, heartbeat: bool) -> bytes:
     """One datagram for step k in the docs/hil.md order: HEARTBEAT?, HIL_STATE_QUATERNION,
     HIL_GPS?, ODOMETRY?, DISTANCE_SENSOR?, HIL_SENSOR (last). `time_usec` = frame.time_usec."""

@@ -1,0 +1,95 @@
+"""The simulator step's compiled parts and its socket wait (issue 11 item 5): the same numbers as
+the Python they replaced, and the transport's one-call receive in both of its modes."""
+
+from __future__ import annotations
+
+import math
+import socket
+
+import numpy as np
+import pytest
+
+from sitl.harness.bench_lockstep import LoopTransport
+from sitl.plant import dynamics
+from sitl.plant import state as st
+from sitl.plant.environment import CurrentProfile, Environment
+from sitl.plant.model import saturating_round
+from sitl.plant.sensors import SensorParams
+from sitl.sim.hil.transport import UdpTransport
+from sitl.sim.runner import NullLog, RunConfig, SitlRunner
+
+
+def reference_clamp_int(v: float, lo: int, hi: int) -> int:
+    """The per-field rounding the codec used before (commit 88fdc97, sitl/sim/hil/codec.py)."""
+    if lo <= v <= hi:
+        return int(round(v))
+    if v != v:
+        return 0
+    return int(min(hi, max(lo, round(v)))) if math.isfinite(v) else (hi if v > 0 else lo)
+
+
+FIELDS = [(-32768, 32767), (0, 65534), (-(2**31), 2**31 - 1), (0, 35999)]
+
+
+def test_saturating_round_is_the_per_field_rounding(rng: np.random.Generator) -> None:
+    special = [0.5, 1.5, 2.5, -0.5, -1.5, -2.5, 0.49999999999999994, 32766.5, 32767.5, -32768.5, 65534.5,
+               2**31 - 1.5, 2**31 - 0.5, -(2**31) - 0.5, 1e300, -1e300, math.inf, -math.inf, math.nan, -0.0, 0.0]
+    values = np.concatenate([special, rng.normal(0, 1e5, 5000), rng.normal(0, 1e10, 5000),
+                             np.round(rng.normal(0, 1e4, 5000)) + 0.5])
+    for lo, hi in FIELDS:
+        got = saturating_round(values, np.full(len(values), float(lo)), np.full(len(values), float(hi))).tolist()
+        assert got == [reference_clamp_int(float(v), lo, hi) for v in values]
+
+
+@pytest.fixture
+def rng() -> np.random.Generator:
+    return np.random.default_rng(20261218)
+
+
+@pytest.mark.parametrize("current", [False, True])
+def test_the_sensor_path_is_derivatives_then_specific_force_bit_for_bit(etv, rng, current: bool) -> None:
+    env = Environment(current=CurrentProfile.uniform((0.3, -0.2, 0.05))) if current else Environment()
+    for _ in range(50):
+        x = st.make_state(pos_ned_m=tuple(rng.normal(size=3) * 10), v_body_m_s=tuple(rng.normal(size=3)))
+        q = rng.normal(size=4)
+        x[st.QUAT] = q / np.linalg.norm(q)
+        x[st.OMEGA] = rng.normal(size=3) * 0.2
+        u = np.concatenate([[rng.uniform(-1500, 1500)], rng.uniform(-0.2, 0.2, 4)])
+        x_dot, f_body = dynamics.sensor_path(x, u, etv, env)
+        want_x_dot = dynamics.derivatives(0.0, x, u, etv, env)
+        assert x_dot.tobytes() == want_x_dot.tobytes()
+        assert f_body.tobytes() == dynamics.specific_force_body(x, want_x_dot, env).tobytes()
+
+
+def test_transport_polls_and_waits_in_one_receive() -> None:
+    with UdpTransport("127.0.0.1", 0) as transport:
+        peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        peer.bind(("127.0.0.1", 0))
+        try:
+            assert transport.recv(0.0) is None            # nothing pending: a poll returns at once
+            assert transport.recv(0.002) is None          # nothing within the timeout
+            peer.sendto(b"one", transport.address)
+            peer.sendto(b"two", transport.address)
+            got = transport.recv(5.0)
+            assert got is not None and got.data == b"one" and got.source == peer.getsockname()
+            polled = None
+            for _ in range(1000):                          # the second datagram, by polling
+                polled = transport.recv(0.0)
+                if polled is not None:
+                    break
+            assert polled is not None and polled.data == b"two"
+            assert transport.recv(0.003) is None and transport.recv(0.002) is None   # a new timeout each
+        finally:
+            peer.close()
+
+
+def test_without_a_log_no_step_record_is_built(etv, monkeypatch: pytest.MonkeyPatch) -> None:
+    def refuse(*_args: object) -> None:
+        raise AssertionError("a step record was built for a run without a log")
+
+    monkeypatch.setattr(SitlRunner, "_log_step", refuse)
+    config = RunConfig(dt_s=0.1, duration_s=3.0)
+    runner = SitlRunner(etv, Environment(), SensorParams(), config, LoopTransport(), NullLog(),  # type: ignore[arg-type]
+                        x0=st.make_state(pos_ned_m=(0, 0, 10.0)))
+    result = runner.run()
+    assert result.steps == 30 and result.status.ok
