@@ -253,7 +253,7 @@ class SensorFrame:
 
 
 def _fl(v: Sequence[float] | np.ndarray) -> list[float]:
-    return [float(a) for a in v]
+    return v.tolist() if isinstance(v, np.ndarray) else [float(a) for a in v]
 
 
 def is_due(time_usec: int, dt_usec: int, rate_hz: float) -> bool:
