@@ -15,7 +15,6 @@ frame, link-loss detection and GCS deadlines.
 from __future__ import annotations
 
 import math
-import selectors
 import signal
 import sys
 import threading
@@ -495,11 +494,9 @@ class Vehicle:
 
 
 class GcsService(Protocol):
-    """What :func:`run` needs of a ground-control link (``autopilot.gcs.GcsLink``): a fixed set of
-    sockets, and a deadline that only its own ``poll`` moves."""
-
-    @property
-    def sockets(self) -> list: ...
+    """What :func:`run` needs of a ground-control link (``autopilot.gcs.GcsLink``): a deadline that
+    only its own ``poll`` moves, at most ``autopilot.gcs.link.EVENT_INTERVAL_S`` ahead (so input
+    waits no longer for its turn), −inf while it has work pending."""
 
     def next_deadline_s(self) -> float: ...
 
@@ -508,6 +505,9 @@ class GcsService(Protocol):
 
 class _Stop(Exception):
     pass
+
+
+GCS_WAIT_S = 0.005   # wall s: the longest a due GCS link waits while no HIL datagram comes
 
 
 def run(vehicle: Vehicle, link: HilSocket, pollers: Sequence[Callable[[], None]] = (),
@@ -520,12 +520,13 @@ def run(vehicle: Vehicle, link: HilSocket, pollers: Sequence[Callable[[], None]]
     ``startup_timeout_s`` (> 0; exit 4), the launcher is gone (``parent``; exit 5), SIGTERM or
     ``stop`` set (0), SIGINT (130); every end but the first frame's absence disarms first.
 
-    Each turn answers at most one HIL datagram, then polls each GCS link that is due or (after a
-    wait) readable, so HIL frames come first and GCS answers still come within tens of ms whatever
-    the simulation speed. The wait is one blocking receive on the HIL socket without a GCS, one
-    ``selectors`` object registered once with one (no busy polling: docs/performance.md).
-    ``pollers`` are plain callables run after every turn. A GCS fault is logged and never stops
-    the loop."""
+    Each turn is one receive on the HIL socket (a blocking one: no busy polling,
+    docs/performance.md) and the answer to its datagram; then each GCS link whose deadline has
+    come is polled (it reads its own sockets then). A link's deadline is at most 20 ms ahead
+    (``EVENT_INTERVAL_S``) and immediate while it has work pending, so HIL frames come first and
+    GCS answers still come within tens of ms whatever the simulation speed; while no datagram
+    comes, the wait ends after ``GCS_WAIT_S`` for a due link. ``pollers`` are plain callables run
+    after every turn. A GCS fault is logged and never stops the loop."""
     def on_term(_signum, _frame):
         raise _Stop()
 
@@ -547,7 +548,7 @@ def run(vehicle: Vehicle, link: HilSocket, pollers: Sequence[Callable[[], None]]
 
 
 class _Server:
-    """The socket loop of :func:`run`: the HIL wait, the answer, the GCS deadlines."""
+    """The socket loop of :func:`run`: the HIL receive, the answer, the GCS deadlines."""
 
     def __init__(self, vehicle: Vehicle, link: HilSocket, gcs: Sequence[GcsService], recv_timeout_s: float,
                  monotonic: Callable[[], float], speed: float, parent: ParentWatch) -> None:
@@ -555,15 +556,10 @@ class _Server:
         self._link = link
         self._gcs = tuple(gcs)
         self._recv_timeout_s = recv_timeout_s
+        self._wait_s = min(recv_timeout_s, GCS_WAIT_S) if self._gcs else recv_timeout_s
         self._now = monotonic
         self._gcs_due_s = [g.next_deadline_s() for g in self._gcs]
-        self._selector: selectors.BaseSelector | None = None
-        if self._gcs:
-            self._selector = selectors.DefaultSelector()
-            self._selector.register(link, selectors.EVENT_READ, None)
-            for i, g in enumerate(self._gcs):
-                for sock in g.sockets:
-                    self._selector.register(sock, selectors.EVENT_READ, i)
+        self._next_gcs_s = min(self._gcs_due_s, default=math.inf)
         self._speed = speed
         self._parent = parent
         self._link_timeout_s = vehicle.params.get("LINK_TIMEOUT_S")
@@ -592,7 +588,7 @@ class _Server:
                 if startup_timeout_s > 0.0 and now - start > startup_timeout_s:
                     vehicle.log(f"no simulator frames within {startup_timeout_s:g} s; exiting")
                     return EXIT_NO_SIMULATOR
-            data, readable = self._wait()
+            data = self._receive()
             now = self._now()
             if data is not None:
                 last_rx = now
@@ -610,39 +606,32 @@ class _Server:
                     vehicle.log(f"the launcher (pid {self._parent.parent_pid}) is gone")
                     vehicle.fail_safe("launcher gone")
                     return EXIT_LAUNCHER_LOST
-            self._poll_gcs(now, readable)
+            if now >= self._next_gcs_s:
+                self._poll_gcs(now)
             for poll in pollers:
                 _guarded(vehicle, poll)
         vehicle.fail_safe("stopped")
         return EXIT_OK
 
-    def _wait(self) -> tuple[bytes | None, set[int]]:
-        """Block until a HIL datagram, GCS input, the earliest GCS deadline or the receive timeout:
-        (the datagram or None, the indices of the GCS links with input)."""
-        if self._selector is None:
-            return self._link.recv(self._recv_timeout_s), set()
-        wait_s = max(0.0, min(self._recv_timeout_s, min(self._gcs_due_s) - self._now()))
-        try:
-            events = self._selector.select(wait_s)
-        except InterruptedError:
-            return None, set()
-        readable = {key.data for key, _mask in events if key.data is not None}
-        hil = any(key.data is None for key, _mask in events)
-        return (self._link.recv_nowait() if hil else None), readable
+    def _receive(self) -> bytes | None:
+        """One HIL datagram: waiting up to the receive timeout (``GCS_WAIT_S`` with a GCS link),
+        not at all when a GCS link is due already."""
+        if self._next_gcs_s <= self._now():
+            return self._link.recv_nowait()
+        return self._link.recv(self._wait_s)
 
-    def _poll_gcs(self, now: float, readable: set[int]) -> None:
+    def _poll_gcs(self, now: float) -> None:
         for i, g in enumerate(self._gcs):
-            if i in readable or now >= self._gcs_due_s[i]:
+            if now >= self._gcs_due_s[i]:
                 _guarded(self._vehicle, lambda: g.poll(now))
                 self._gcs_due_s[i] = g.next_deadline_s()
+        self._next_gcs_s = min(self._gcs_due_s)
 
     def close(self) -> None:
         """The last GCS turn (the fail-safe's STATUSTEXT and disarmed HEARTBEAT reach the GCS before
-        exit); the selector."""
+        exit)."""
         for g in self._gcs:
             _guarded(self._vehicle, lambda: g.poll(max(self._now(), g.next_deadline_s())))
-        if self._selector is not None:
-            self._selector.close()
 
 
 def _guarded(vehicle: Vehicle, call: Callable[[], None]) -> None:

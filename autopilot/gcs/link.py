@@ -84,9 +84,10 @@ class GcsLink:
         return self._transport.local_address(sock_index)
 
     def next_deadline_s(self) -> float:
-        """Wall time by which `poll` should be called again even without input."""
+        """Wall time by which `poll` should be called again (at most EVENT_INTERVAL_S ahead: its
+        input waits no longer); −inf while work is pending (a parameter list, a backlog, a flood)."""
         t = min(self._streams.next_due_s(), self._next_event_s + EVENT_INTERVAL_S)
-        if self._params.busy or self._transport.backlog:
+        if self._params.busy or self._transport.backlog or self._transport.unread:
             t = float("-inf")
         return t
 

@@ -63,6 +63,7 @@ class UdpTransport:
         self.shed = 0                      # datagrams dropped unparsed: beyond their source's rate
         self._buckets: dict[PeerKey, list[float]] = {}          # source → [tokens, last refill s]
         self._backlog: deque[tuple[PeerKey, bytes]] = deque()
+        self._read_bound_hit = False
         try:
             outs = [e for e in endpoints if e.direction is Direction.SEND]
             if outs:
@@ -118,6 +119,7 @@ class UdpTransport:
                     self._backlog.append((key, data))
                 else:
                     self.shed += 1
+        self._read_bound_hit = reads >= MAX_READS_PER_POLL
         n = min(MAX_PARSED_PER_POLL, len(self._backlog))
         return [self._backlog.popleft() for _ in range(n)]
 
@@ -125,6 +127,11 @@ class UdpTransport:
     def backlog(self) -> int:
         """Datagrams read and accepted but not handed over yet (the next poll takes them)."""
         return len(self._backlog)
+
+    @property
+    def unread(self) -> bool:
+        """The last receive stopped at MAX_READS_PER_POLL: more may wait in the kernel (a flood)."""
+        return self._read_bound_hit
 
     def _take_token(self, key: PeerKey, now_wall_s: float) -> bool:
         """One token of `key`'s bucket (refilled at SOURCE_RATE_HZ up to SOURCE_BURST)."""

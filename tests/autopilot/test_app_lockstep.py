@@ -379,16 +379,18 @@ def test_cli_mission_file_error_names_line(tmp_path):
 
 
 class FakeGcs:
-    """A GcsService with two sockets: records what each poll drained; the deadline is settable."""
+    """A GcsService with two sockets: records what each poll drained. Due at once and then every
+    `period_s` after each poll, or never (None)."""
 
-    def __init__(self):
+    def __init__(self, period_s=None):
         self.socks = []
         for _ in range(2):
             s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             s.bind(("127.0.0.1", 0))
             s.setblocking(False)
             self.socks.append(s)
-        self.due_s = float("inf")
+        self.period_s = period_s
+        self.due_s = float("inf") if period_s is None else 0.0
         self.received = []
         self.polls = 0
         self.got_input = threading.Event()
@@ -403,6 +405,8 @@ class FakeGcs:
 
     def poll(self, now_wall_s):
         self.polls += 1
+        if self.period_s is not None:
+            self.due_s = now_wall_s + self.period_s
         for s in self.socks:
             try:
                 while True:
@@ -417,34 +421,33 @@ class FakeGcs:
             s.close()
 
 
-def test_gcs_link_polled_on_input_and_at_its_deadline_while_hil_frames_are_answered():
-    sim, gcs = FakeSim(), FakeGcs()
+def test_gcs_links_polled_at_their_deadlines_reading_their_input_while_hil_frames_are_answered():
+    sim, never_due, due = FakeSim(), FakeGcs(), FakeGcs(period_s=0.05)
     link = HilSocket(f"udp:127.0.0.1:{sim.port}")
     vehicle = Vehicle(log=lambda line: None)
     stop = threading.Event()
-    th = threading.Thread(target=run, args=(vehicle, link), kwargs={"stop": stop, "gcs": [gcs]}, daemon=True)
+    th = threading.Thread(target=run, args=(vehicle, link), kwargs={"stop": stop, "gcs": [never_due, due]},
+                          daemon=True)
     th.start()
     client = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     try:
         sim.wait_heartbeat()
         sim.exchange(sim.step_bytes(0))
-        assert gcs.polls == 0                                  # no input, not due
-        client.sendto(b"hello", gcs.socks[1].getsockname())    # input on the link's second socket
-        assert gcs.got_input.wait(5.0) and gcs.received == [b"hello"]
+        client.sendto(b"hello", never_due.socks[1].getsockname())
+        client.sendto(b"hi", due.socks[1].getsockname())      # input on the link's second socket
+        assert due.got_input.wait(5.0) and due.received == [b"hi"]   # read at its deadline
         _, msgs = sim.exchange(sim.step_bytes(100_000))        # the HIL is still answered
         assert msgs["HIL_ACTUATOR_CONTROLS"].time_usec == 100_000
-        gcs.polled.clear()
-        gcs.due_s = time.monotonic()                           # due now: read after its next poll
-        client.sendto(b"due", gcs.socks[0].getsockname())
-        assert gcs.polled.wait(5.0)
-        gcs.polled.clear()
-        assert gcs.polled.wait(5.0)                            # polled again without input (due)
+        due.polled.clear()
+        assert due.polled.wait(5.0)                            # polled again without input (due)
         _, msgs = sim.exchange(sim.step_bytes(200_000))
         assert msgs["HIL_ACTUATOR_CONTROLS"].time_usec == 200_000
+        assert never_due.polls == 0 and never_due.received == []   # input alone is not a turn
     finally:
         stop.set()
         th.join(5.0)
         client.close()
-        gcs.close()
+        never_due.close()
+        due.close()
         link.close()
         sim.close()
