@@ -24,9 +24,9 @@ from autopilot.hil.link import (  # noqa: E402
 )
 from autopilot.control.pid import PidComponents  # noqa: E402
 from auvlink.status import (  # noqa: E402
-    AP_STATUS_ARRAY_ID, AP_STATUS_LEN, AP_STATUS_NAME, build_status, decode_ap_status,
+    AP_STATUS_ARRAY_ID, AP_STATUS_FIELDS, AP_STATUS_LEN, AP_STATUS_NAME, decode_ap_status,
 )
-from autopilot.hil.status_layout import StatusInputs, status_data, status_values  # noqa: E402
+from autopilot.hil.status_layout import StatusInputs, status_data  # noqa: E402
 
 NAN, INF = math.nan, math.inf
 
@@ -369,4 +369,37 @@ def test_status_data_places_each_value_at_its_named_slot(mission_state, target_n
         assert math.isnan(got["target_north_m"]) and math.isnan(got["target_east_m"])
     else:
         assert (got["target_north_m"], got["target_east_m"]) == target_ne
-    assert data == build_status(status_values(s))
+
+
+def test_status_data_every_slot_by_name() -> None:
+    """Every input distinct: each of the 58 slots holds its named value (the contract's layout)."""
+    est = _estimate(pos_ned_m=(10.5, -20.25, 5.125), depth_m=5.0625, roll_rad=0.011, pitch_rad=-0.021,
+                    yaw_rad=1.51, v_body_m_s=(1.52, 0.013, 0.023), omega_body_rad_s=(0.0011, 0.0021, -0.0031),
+                    speed_m_s=1.5001, depth_rate_m_s=0.051, health=0x20038F, velocity_source="truth")
+    out = ControlOutput(AxisState(1.25, PidComponents(0.91, 0.012, -0.21), -0.05, True, False),
+                        AxisState(-12.5, PidComponents(-3.61, -0.11, 0.41), 0.061, False, True),
+                        AxisState(0.75, PidComponents(0.31, 0.032, -0.051), 0.0071, False, True),
+                        0.062, -0.052, 0.0072, 880.0, (0.063, 0.064, -0.053, -0.054))
+    s = StatusInputs(mode=19, armed=True, mission_item=7, control_updated=False, estimate=est, output=out,
+                     target_depth_m=15.5, target_heading_rad=-1.25, target_rpm=881.0, rpm_cmd=870.5,
+                     fins_rad=(0.065, 0.066, -0.055, -0.056), target_ne=(100.5, -50.5), mission_state=3,
+                     mission_time_s=12.5, max_rpm=2200.0, fin_max_deg=15.5, mission_loads=4)
+    want = {"mode": 19, "armed": 1, "mission_item": 7, "control_updated": 0, "est_north_m": 10.5,
+            "est_east_m": -20.25, "est_down_m": 5.125, "est_depth_m": 5.0625, "est_roll_rad": 0.011,
+            "est_pitch_rad": -0.021, "est_yaw_rad": 1.51, "est_u_m_s": 1.52, "est_v_m_s": 0.013,
+            "est_w_m_s": 0.023, "est_p_rad_s": 0.0011, "est_q_rad_s": 0.0021, "est_r_rad_s": -0.0031,
+            "target_depth_m": 15.5, "target_heading_rad": -1.25, "target_roll_rad": 0.0, "target_rpm": 881.0,
+            "depth_error_m": 1.25, "depth_p": 0.91, "depth_i": 0.012, "depth_d": -0.21, "elevator_cmd_rad": -0.052,
+            "heading_error_rad": math.radians(-12.5), "heading_p": -3.61, "heading_i": -0.11, "heading_d": 0.41,
+            "rudder_cmd_rad": 0.062, "roll_error_rad": math.radians(0.75), "roll_p": 0.31, "roll_i": 0.032,
+            "roll_d": -0.051, "roll_cmd_rad": 0.0072, "rpm_cmd": 870.5, "fin_upper_rudder_cmd_rad": 0.065,
+            "fin_lower_rudder_cmd_rad": 0.066, "fin_port_elevator_cmd_rad": -0.055,
+            "fin_starboard_elevator_cmd_rad": -0.056, "depth_in_deadband": 1, "heading_in_deadband": 0,
+            "roll_control_active": 1, "est_speed_m_s": 1.5001, "target_north_m": 100.5, "target_east_m": -50.5,
+            "depth_rate_m_s": 0.051, "mission_complete": 1, "mission_state": 3, "mission_time_s": 12.5,
+            "sensor_health": 0x20038F, "velocity_source": 2, "max_rpm": 2200.0, "fin_max_deg": 15.5,
+            "mission_loads": 4, "reserved_56": 0.0, "reserved_57": 0.0}
+    assert sorted(want) == sorted(AP_STATUS_FIELDS)
+    data = status_data(s)
+    assert all(type(v) is float for v in data)
+    assert decode_ap_status(data) == {name: float(v) for name, v in want.items()}
