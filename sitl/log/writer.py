@@ -16,10 +16,12 @@ import collections
 import math
 import os
 import platform
+import queue
 import re
 import struct
 import subprocess
 import sys
+import threading
 from collections.abc import Callable, Mapping, Sequence
 from functools import lru_cache
 from importlib import metadata as importlib_metadata
@@ -31,7 +33,7 @@ import numpy as np
 from sitl.errors import SitlError
 from sitl.log import columns as C
 from sitl.log import schemas as S
-from sitl.log import viz, wire
+from sitl.log import block, viz, wire
 from sitl.log.mavframes import msg_name, split_frames
 from sitl.plant.params import VehicleParams
 
@@ -40,8 +42,10 @@ DEFAULT_FLUSH_EVERY_STEPS = 50
 TRACK_MAX_POSES = 300
 NS_PER_S = 1_000_000_000
 TRAJECTORY_BLOCK_ROWS = 4096   # rows `log_trajectory` encodes at once
-_ARMED_FLAG = 128  # MAV_MODE_FLAG_SAFETY_ARMED
-N_CONTROLS = 16    # HIL_ACTUATOR_CONTROLS.controls
+BLOCK_MAX_STEPS = 256          # steps queued before their block is encoded and written
+BLOCK_INTERVAL_S = 0.2         # ... or this much wall time (with a clock): the live view's latency
+_ARMED_FLAG = block.ARMED_FLAG
+N_CONTROLS = block.N_CONTROLS
 
 _SQRT_HALF = math.sqrt(0.5)
 # enu -> ned: 180 deg about (1, 1, 0)/sqrt(2); NED (1, 2, 3) is ENU (2, 1, -3).
@@ -247,6 +251,52 @@ class _MavlinkEncoder:
         return header + name + wire.length_delimited(self._frame_number, f.data)
 
 
+QueuedCall = tuple[block.Kind, tuple[Any, ...]]
+
+
+class _BlockThread:
+    """The thread that writes the blocks handed over, in order (`write(block)`); an error it
+    meets is raised on the caller's thread at the next hand-over or `drain`."""
+
+    def __init__(self, write: Callable[[list[QueuedCall]], None]) -> None:
+        self._write = write
+        self._blocks: queue.Queue[list[QueuedCall] | None] = queue.Queue()
+        self._error: BaseException | None = None
+        self._thread = threading.Thread(target=self._run, name="auv-sitl log writer", daemon=True)
+        self._thread.start()
+
+    def _run(self) -> None:
+        while True:
+            calls = self._blocks.get()
+            try:
+                if calls is None:
+                    return
+                if self._error is None:
+                    self._write(calls)
+            except BaseException as e:  # noqa: BLE001 - handed to the caller's thread
+                self._error = e
+            finally:
+                self._blocks.task_done()
+
+    def put(self, calls: list[QueuedCall]) -> None:
+        self._raise()
+        self._blocks.put(calls)
+
+    def drain(self) -> None:
+        """Wait until every block handed over is written."""
+        self._blocks.join()
+        self._raise()
+
+    def stop(self) -> None:
+        self._blocks.put(None)
+        self._thread.join()
+
+    def _raise(self) -> None:
+        if self._error is not None:
+            error, self._error = self._error, None
+            raise error
+
+
 class RunLog:
     """The MCAP log of one run. Call the `log_*` methods per step, then `close(result)`.
 
@@ -254,6 +304,14 @@ class RunLog:
     (name, media_type, bytes). `now_fn` is an injected wall clock (seconds) for the periodic
     flush every `flush_interval_s`; without it the log flushes every `flush_every_steps` steps.
     `sink` chooses the MCAP writer library (default `SdkSink`; the benchmark compares others).
+
+    The per-step calls are queued (`sitl.log.block`) and written a block of steps at a time,
+    before a step's state: without a clock every `flush_every_steps` steps, on the caller's
+    thread (then the chunk is closed: deterministic chunks); with one, every `BLOCK_INTERVAL_S`
+    of wall time or `BLOCK_MAX_STEPS` steps, by a writer thread of the log's own (the caller's
+    thread only queues). Numpy arrays passed in are copied; mappings and lists are read when the
+    block is written, so pass ones that are not changed afterwards (the runner's are new each
+    step). A value the writer cannot encode raises at a later call (the next block or `close`).
     """
 
     def __init__(
@@ -311,6 +369,11 @@ class RunLog:
         self._steps_since_flush = 0
         self._open_chunk_max_ns = 0
         self._last_flush_wall = now_fn() if now_fn is not None else 0.0
+        self._block_start_wall = self._last_flush_wall
+        self._block_interval_s = min(BLOCK_INTERVAL_S, self._flush_interval_s / 4)
+        self._queue: list[QueuedCall] = []
+        self._queued_steps = 0
+        self._thread: _BlockThread | None = None
         self._last_second = -1
         self._vehicle = vehicle
         self._again: dict[str, bytes] = {}     # topic -> the message repeated (the bodies)
@@ -344,6 +407,8 @@ class RunLog:
                 self._channels[topic] = self._sink.channel(topic, *_foxglove_schema(name))
             if vehicle is not None:
                 self._write_body("/viz/vehicle", 0, viz.vehicle_scene(vehicle))
+            if now_fn is not None:
+                self._thread = _BlockThread(self._write_block)
         except OSError as e:
             raise LogWriteError(f"{self.path}: cannot write log: {e.strerror or e}") from None
         except Exception as e:  # noqa: BLE001 - the SDK's own errors (e.g. FoxgloveError) in one line
@@ -378,30 +443,134 @@ class RunLog:
         self._again[topic] = data
 
     def _error(self, t_s: float, text: str) -> None:
-        self.log_event(t_s, "error", text)
+        self._put_event(t_s, "error", text)
 
     def _warn_once(self, key: str, t_s: float, text: str) -> None:
         if key not in self._warned:
             self._warned.add(key)
-            self.log_event(t_s, "warning", text)
+            self._put_event(t_s, "warning", text)
 
     def _maybe_flush(self) -> None:
+        """Close the chunk when due: `flush_interval_s` of wall time since the last flush, less
+        one block interval (the block waited that long before it was written), so a record
+        reaches the file within `flush_interval_s` (plus one step); or `flush_every_steps` steps."""
         # Never close a chunk holding only log_time 0: its start/end 0 could read as "empty".
         if self._open_chunk_max_ns == 0:
             return
         if self._now_fn is not None:
             now = self._now_fn()
-            if now - self._last_flush_wall < self._flush_interval_s:
+            if now - self._last_flush_wall < self._flush_interval_s - self._block_interval_s:
                 return
             self._last_flush_wall = now
         elif self._steps_since_flush < self._flush_every_steps:
             return
-        self.flush()
+        self._flush_chunk()
+
+    # --- the step block ---------------------------------------------------------------------
+    def _enqueue(self, kind: block.Kind, args: tuple[Any, ...]) -> None:
+        if self._closed:
+            raise RuntimeError(f"{self.path}: log already closed")
+        self._queue.append((kind, args))
+
+    def _block_due(self) -> bool:
+        if self._queued_steps == 0:
+            return False
+        if self._now_fn is None:
+            return self._queued_steps >= self._flush_every_steps
+        return (self._queued_steps >= BLOCK_MAX_STEPS
+                or self._now_fn() - self._block_start_wall >= self._block_interval_s)
+
+    def _hand_over(self) -> None:
+        """The queued calls to the writer thread (or, without one, written now), then the chunk
+        closed when due."""
+        calls, self._queue = self._queue, []
+        self._queued_steps = 0
+        if self._now_fn is not None:
+            self._block_start_wall = self._now_fn()
+        if self._thread is not None:
+            self._thread.put(calls)
+        else:
+            self._write_block(calls)
+
+    def _drain(self) -> None:
+        """Every call so far written (on this thread's return)."""
+        self._hand_over()
+        if self._thread is not None:
+            self._thread.drain()
+
+    def _write_block(self, calls: list[QueuedCall]) -> None:
+        self._write_calls(calls)
+        self._maybe_flush()
+
+    def _write_calls(self, queue: list[QueuedCall]) -> None:
+        """Every queued call, in order: the fixed-width topics encoded for the whole block first."""
+        if not queue:
+            return
+        encoded = self._encode_block(queue)
+        put: dict[block.Kind, Callable[..., None]] = {
+            block.Kind.MAVLINK: self._put_mavlink, block.Kind.SENSORS: self._put_sensors,
+            block.Kind.EVENT: self._put_event}
+        at = dict.fromkeys(encoded, 0)
+        for kind, args in queue:
+            if kind in encoded:
+                i = at[kind]
+                at[kind] = i + 1
+                self._put_encoded(kind, args, encoded[kind][i])
+            else:
+                put[kind](*args)
+
+    def _encode_block(self, queue: list[QueuedCall]) -> dict[block.Kind, list[Any]]:
+        rows: dict[block.Kind, list[tuple[Any, ...]]] = {k: [] for k in (
+            block.Kind.STATE, block.Kind.FORCES, block.Kind.ACTUATORS, block.Kind.STATUS)}
+        for kind, args in queue:
+            if kind in rows:
+                rows[kind].append(args)
+        enc = self._enc
+        out: dict[block.Kind, list[Any]] = {}
+        if rows[block.Kind.STATE]:
+            out[block.Kind.STATE] = block.states(enc.state, rows[block.Kind.STATE])
+        if rows[block.Kind.FORCES]:
+            out[block.Kind.FORCES] = block.forces(enc.forces, rows[block.Kind.FORCES])
+        if rows[block.Kind.ACTUATORS]:
+            out[block.Kind.ACTUATORS] = block.actuators(enc.actuators, enc.actuators_no_controls,
+                                                        rows[block.Kind.ACTUATORS])
+        statuses = rows[block.Kind.STATUS]
+        if statuses:
+            layout = self._status_layout or self._status_channel(statuses[0][2])
+            assert self._status_fields is not None
+            out[block.Kind.STATUS] = block.statuses(layout, self._status_fields, statuses)
+        return out
+
+    def _put_encoded(self, kind: block.Kind, args: tuple[Any, ...], data: Any) -> None:
+        """One queued call of a fixed-width topic: its block-encoded bytes, or (None) the per-record path."""
+        if kind is block.Kind.STATE:
+            if data is None:
+                self._put_state(*args)
+            else:
+                values = data[1]
+                self._state_record(int(args[0]), values[0], data[0], values[1:14], values[14:17], values[26:29])
+        elif kind is block.Kind.FORCES:
+            if data is None:
+                self._put_forces(*args)
+            else:
+                self._write("/sim/forces", sim_time_ns(args[1]), data)
+        elif kind is block.Kind.ACTUATORS:
+            if data is None:
+                self._put_actuators(*args)
+            else:
+                self._write("/sim/actuators", sim_time_ns(args[1]), data)
+        else:
+            step, t_s, fields = args
+            self._put_status(step, t_s, fields, data)
 
     def flush(self) -> None:
-        """Close the open chunk and flush the file (bounded crash loss)."""
+        """Write the queued steps, close the open chunk and flush the file (bounded crash loss)."""
         if self._closed:
             return
+        self._drain()
+        self._flush_chunk()
+
+    def _flush_chunk(self) -> None:
         try:
             self._sink.flush()
         except Exception as e:  # noqa: BLE001 - OSError or the SDK's error, in one line
@@ -423,14 +592,23 @@ class RunLog:
     ) -> None:
         """Truth state x_k at the start of step k, plus derived quantities; also /tf, and at
         each new simulated second /viz/track and /location."""
-        # Flush before step k's state, so a chunk ends after whole steps (state, forces, ...).
-        self._maybe_flush()
+        # The block before step k's state, so a block (and a chunk) ends after whole steps.
+        if self._block_due():
+            self._hand_over()
+        self._enqueue(block.Kind.STATE, (step, t_s, block.own(x), block.own(accel_body), block.own(euler_rad),
+                                         depth_m, lat_deg, lon_deg, block.own(vel_ned)))
+        self._queued_steps += 1
+        self._last_step = int(step)
+
+    def _put_state(
+        self, step: int, t_s: float, x: np.ndarray, accel_body: np.ndarray, euler_rad: Sequence[float],
+        depth_m: float, lat_deg: float, lon_deg: float, vel_ned: np.ndarray,
+    ) -> None:
         step, t_s = int(step), float(t_s)
         xs = _floats(x, 13)
         euler = _floats(euler_rad, 3)
         values = [step, t_s, *xs, *euler, *_floats(vel_ned, 3), *_floats(accel_body, 6),
                   float(depth_m), float(lat_deg), float(lon_deg)]
-        self._last_step = step
         if not _all_finite(values):
             bad = _nonfinite_paths(self._enc.state.leaf_names[1:], values[1:])
             self._error(t_s, f"non-finite /sim/state at step {step} not logged: {', '.join(bad)}")
@@ -465,6 +643,9 @@ class RunLog:
 
     def log_forces(self, step: int, t_s: float, forces: Any) -> None:
         """The seven force groups (body FRD wrenches) of step k."""
+        self._enqueue(block.Kind.FORCES, (step, t_s, forces))
+
+    def _put_forces(self, step: int, t_s: float, forces: Any) -> None:
         step, t_s = int(step), float(t_s)
         every = _groups(forces)
         if not _all_finite(every):
@@ -479,6 +660,13 @@ class RunLog:
     ) -> None:
         """HIL controls received for step k (None: none yet), and the commanded and applied
         actuators; `applied` is the u held over step k (what resim feeds the dynamics)."""
+        self._enqueue(block.Kind.ACTUATORS, (step, t_s, block.own(controls), mode, flags, block.own(commanded),
+                                             block.own(applied)))
+
+    def _put_actuators(
+        self, step: int, t_s: float, controls: Sequence[float] | None, mode: int, flags: int,
+        commanded: np.ndarray, applied: np.ndarray,
+    ) -> None:
         step, t_s, mode = int(step), float(t_s), int(mode)
         act = [*_floats(commanded, 5), *_floats(applied, 5)]
         if not _all_finite(act):
@@ -509,6 +697,7 @@ class RunLog:
         vel_ned 3, forces (n, 7, 6) in FORCE_GROUPS order, commanded and applied 5. The
         fixed-width messages are encoded for all rows in one go (`FixedLayout.encode_rows`);
         a record with a non-finite value goes through the per-record methods (their errors)."""
+        self._drain()
         for start in range(0, len(t_s), TRAJECTORY_BLOCK_ROWS):     # bounded memory on long runs
             rows = slice(start, start + TRAJECTORY_BLOCK_ROWS)
             self._log_trajectory_block(start, t_s[rows], x[rows], accel_body[rows], euler_rad[rows], depth_m[rows],
@@ -534,14 +723,14 @@ class RunLog:
         xs, euler, dll, times = (np.asarray(x, dtype=float).tolist(), np.asarray(euler_rad, dtype=float).tolist(),
                                  depth_lat_lon.tolist(), t.tolist())
         for i, k in enumerate(range(first_step, first_step + n)):
-            if not finite[i]:
-                self.log_state(k, times[i], x[i], accel_body[i], euler_rad[i], depth_m[i], lat_deg[i], lon_deg[i],
-                               vel_ned[i])
-                self.log_forces(k, times[i], dict(zip(S.FORCE_GROUPS, wrenches[i].reshape(-1, 6))))
-                self.log_actuators(k, times[i], None, 0, 0, commanded[i], applied[i])
-                continue
             self._maybe_flush()
             self._last_step = k
+            if not finite[i]:
+                self._put_state(k, times[i], x[i], accel_body[i], euler_rad[i], depth_m[i], lat_deg[i], lon_deg[i],
+                                vel_ned[i])
+                self._put_forces(k, times[i], dict(zip(S.FORCE_GROUPS, wrenches[i].reshape(-1, 6))))
+                self._put_actuators(k, times[i], None, 0, 0, commanded[i], applied[i])
+                continue
             self._state_record(k, times[i], state_data[i], xs[i], euler[i], dll[i])
             ns = sim_time_ns(times[i])
             self._write("/sim/forces", ns, forces_data[i])
@@ -550,6 +739,9 @@ class RunLog:
     def log_sensors(self, step: int, t_s: float, sensors: Mapping[str, Any]) -> None:
         """Values sent at step k, one entry per sensor (`SensorFrame.to_log()`'s fields; numpy
         arrays allowed; NaN is kept). Fields the schema does not know are dropped with a warning."""
+        self._enqueue(block.Kind.SENSORS, (step, t_s, sensors))
+
+    def _put_sensors(self, step: int, t_s: float, sensors: Mapping[str, Any]) -> None:
         step, t_s = int(step), float(t_s)
         cls = self._enc.sensors
         try:
@@ -565,16 +757,34 @@ class RunLog:
         """The autopilot's AP_STATUS fields answering step k (NaN kept: "no value"). The message
         has the field names of the run's first status; later unknown names are dropped with a
         warning, missing ones logged as NaN."""
+        self._enqueue(block.Kind.STATUS, (step, t_s, fields))
+
+    def _status_channel(self, fields: Mapping[str, float]) -> wire.FixedLayout:
+        """The run's status message, named after its first status's fields, and its channel."""
+        self._status_fields = tuple(k for k in fields if k not in ("step", "t_s") and _FIELD_NAME.fullmatch(str(k)))
+        fdp = S.autopilot_status_file(self._status_fields)
+        fds = S.file_descriptor_set(fdp)
+        self._status_layout = wire.FixedLayout(S.message_type(fds, f"{S.PACKAGE}.{S.AUTOPILOT_STATUS}").DESCRIPTOR)
+        self._channels["/autopilot/status"] = self._sink.channel("/autopilot/status",
+                                                                 f"{S.PACKAGE}.{S.AUTOPILOT_STATUS}", fds)
+        return self._status_layout
+
+    def _put_status(self, step: int, t_s: float, fields: Mapping[str, float], data: bytes | None = None) -> None:
+        """One status: `data` encoded with the block, else encoded here."""
         step, t_s = int(step), float(t_s)
-        if self._status_layout is None:
-            self._status_fields = tuple(k for k in fields if k not in ("step", "t_s") and _FIELD_NAME.fullmatch(str(k)))
-            fdp = S.autopilot_status_file(self._status_fields)
-            fds = S.file_descriptor_set(fdp)
-            self._status_layout = wire.FixedLayout(S.message_type(fds, f"{S.PACKAGE}.{S.AUTOPILOT_STATUS}").DESCRIPTOR)
-            self._channels["/autopilot/status"] = self._sink.channel("/autopilot/status",
-                                                                     f"{S.PACKAGE}.{S.AUTOPILOT_STATUS}", fds)
+        layout = self._status_layout or self._status_channel(fields)
         names = self._status_fields
         assert names is not None
+        if data is None:
+            data = self._encode_status(layout, names, step, t_s, fields)
+        ns = sim_time_ns(t_s)
+        self._write("/autopilot/status", ns, data)
+        self._columns.add_status(step, fields)
+        if ns >= self._next_estimate_ns:
+            self._log_estimate(ns, fields)
+
+    def _encode_status(self, layout: wire.FixedLayout, names: tuple[str, ...], step: int, t_s: float,
+                       fields: Mapping[str, float]) -> bytes:
         if tuple(fields) == names:
             values = list(fields.values())
         else:
@@ -584,14 +794,9 @@ class RunLog:
                                 "(its first status's names): not logged")
             values = [C.status_value(fields, n) if n in fields else math.nan for n in names]
         try:
-            data = self._status_layout.encode([step, t_s, *values])
+            return layout.encode([step, t_s, *values])
         except struct.error:   # a None or a string: the general conversion
-            data = self._status_layout.encode([step, t_s, *(C.status_value(fields, n) for n in names)])
-        ns = sim_time_ns(t_s)
-        self._write("/autopilot/status", ns, data)
-        self._columns.add_status(step, fields)
-        if ns >= self._next_estimate_ns:
-            self._log_estimate(ns, fields)
+            return layout.encode([step, t_s, *(C.status_value(fields, n) for n in names)])
 
     def _log_estimate(self, ns: int, fields: Mapping[str, float]) -> None:
         """/viz/estimate (≤ 2 Hz of sim time) and, the first time, the estimate's body."""
@@ -614,8 +819,9 @@ class RunLog:
             raise ValueError(f"direction must be 'tx' or 'rx', got {direction!r}")
         if not link or not link.isidentifier():
             raise ValueError(f"link must be a simple name such as 'hil' or 'gcs', got {link!r}")
-        if self._closed:
-            raise RuntimeError(f"{self.path}: log already closed")
+        self._enqueue(block.Kind.MAVLINK, (t_s, direction, link, bytes(datagram)))
+
+    def _put_mavlink(self, t_s: float, direction: str, link: str, datagram: bytes) -> None:
         topic = f"/mavlink/{link}/{direction}"
         enc = self._mavlink.get(topic)
         if enc is None:
@@ -624,11 +830,14 @@ class RunLog:
                                                        S.file_descriptor_set(S.AUV_SITL_FILE))
         ns = sim_time_ns(t_s)
         t_s = float(t_s)
-        for index, f in enumerate(split_frames(bytes(datagram))):
+        for index, f in enumerate(split_frames(datagram)):
             self._write(topic, ns, enc.encode(t_s, index, f))
 
     def log_event(self, t_s: float, level: str, text: str) -> None:
         """A foxglove.Log line on /log (level: debug, info, warning, error, fatal)."""
+        self._enqueue(block.Kind.EVENT, (t_s, level, text))
+
+    def _put_event(self, t_s: float, level: str, text: str) -> None:
         ns = sim_time_ns(t_s) if math.isfinite(t_s) else 0
         self._write_dict("/log", ns, {
             "timestamp": viz.timestamp(ns), "level": S.LOG_LEVELS.get(level.lower(), 0),
@@ -655,8 +864,16 @@ class RunLog:
         finish the file (summary, indexes) and close it. Idempotent; safe after errors."""
         if self._closed:
             return
-        self._closed = True
-        atexit.unregister(self._atexit)
+        try:
+            self._drain()        # the last block
+        finally:
+            if self._thread is not None:
+                self._thread.stop()
+            self._closed = True
+            atexit.unregister(self._atexit)
+            self._finish(result)
+
+    def _finish(self, result: Mapping[str, str]) -> None:
         res = {str(k): str(v) for k, v in result.items()}
         res.setdefault("messages", str(sum(self._counts.values())))
         res.setdefault("last_step", str(self._last_step))

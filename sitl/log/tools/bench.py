@@ -16,6 +16,7 @@ from typing import Any, BinaryIO
 
 import numpy as np
 
+from sitl import clock
 from sitl.log import reader as R
 from sitl.log.tools import replay
 from sitl.log.tools._common import EXIT_OK, guarded, standalone_main
@@ -39,9 +40,10 @@ class WriteBench:
     writer: str
     steps: int
     messages: int
-    us_per_step: float           # median of the repeats
+    us_per_step: float           # CPU of the whole process (all threads), median of the repeats
     us_per_step_min: float
     bytes_per_step: float
+    caller_us_per_step: float    # CPU of the calling thread alone (the simulator's), median
 
 
 class McapSink:
@@ -116,10 +118,11 @@ def _step_inputs(steps: int, seed: int) -> list[tuple[Any, ...]]:
              [0.5] * 16, small[k, :5], sensor_record(xs[k]), status) for k in range(steps)]
 
 
-def _write_once(path: Path, inputs: list[tuple[Any, ...]], sink: object | None) -> tuple[float, int]:
+def _write_once(path: Path, inputs: list[tuple[Any, ...]], sink: object | None) -> tuple[float, float, int]:
+    """(process CPU s, calling thread's CPU s, messages) of one run, with the runner's clock."""
     kwargs: dict[str, Any] = {"sink": sink} if sink is not None else {}
-    log = RunLog(path, metadata={"sitl.run": {"bench": "1"}}, **kwargs)
-    t0 = time.process_time()
+    log = RunLog(path, metadata={"sitl.run": {"bench": "1"}}, now_fn=clock.monotonic, **kwargs)
+    t0, c0 = time.process_time(), time.thread_time()
     for k, (t, tx, rx, x, small, euler, vel_ned, forces, controls, u, sensors, status) in enumerate(inputs):
         log.log_mavlink(t, "tx", "hil", tx)
         log.log_mavlink(t, "rx", "hil", rx)
@@ -129,7 +132,7 @@ def _write_once(path: Path, inputs: list[tuple[Any, ...]], sink: object | None) 
         log.log_sensors(k, t, sensors)
         log.log_autopilot_status(k, t, status)
     log.close({"status": "bench"})
-    return time.process_time() - t0, sum(log.message_counts.values())
+    return time.process_time() - t0, time.thread_time() - c0, sum(log.message_counts.values())
 
 
 def writers() -> dict[str, object | None]:
@@ -146,14 +149,16 @@ def writers() -> dict[str, object | None]:
 def bench_write(path: Path, steps: int, seed: int = 1, repeats: int = 3,
                 writer: str | None = None) -> WriteBench:
     """A per-step bundle like the runner's (state, forces, actuators, sensors, AP status, one HIL
-    datagram each way) with values made beforehand, so only logging is timed (CPU time, which
-    includes the writer's own threads); median and minimum of `repeats` runs."""
+    datagram each way) with values made beforehand, so only logging is timed (CPU time of the
+    process, which includes the writer's own threads, and of the calling thread); median and
+    minimum of `repeats` runs, close included."""
     inputs = _step_inputs(steps, seed)
     name, sink = next(iter(writers().items())) if writer is None else (writer, writers()[writer])
     runs = [_write_once(path, inputs, sink) for _ in range(max(1, repeats))]
     cpu = sorted(r[0] for r in runs)
-    return WriteBench(name, steps, runs[0][1], cpu[len(cpu) // 2] / steps * 1e6, cpu[0] / steps * 1e6,
-                      path.stat().st_size / steps)
+    caller = sorted(r[1] for r in runs)
+    return WriteBench(name, steps, runs[0][2], cpu[len(cpu) // 2] / steps * 1e6, cpu[0] / steps * 1e6,
+                      path.stat().st_size / steps, caller[len(caller) // 2] / steps * 1e6)
 
 
 def bench_read(path: Path) -> tuple[float, float, int]:
@@ -199,7 +204,8 @@ def run(args: argparse.Namespace) -> int:
         for name in writers():
             w = bench_write(path, max(args.steps, 10), repeats=args.repeats, writer=name)
             print(f"write ({w.writer}): {w.steps} steps, {w.messages} messages, {w.us_per_step:.1f} µs CPU/step "
-                  f"(min {w.us_per_step_min:.1f}), {w.bytes_per_step:.0f} B/step "
+                  f"(min {w.us_per_step_min:.1f}; the caller's thread {w.caller_us_per_step:.1f}), "
+                  f"{w.bytes_per_step:.0f} B/step "
                   f"({w.bytes_per_step * 36000 / 1e6:.1f} MB/h at 10 Hz)", file=out)
         bench_write(path, max(args.steps, 10), repeats=1)      # the default writer's file, for reading
         raw, dec, n = bench_read(path)
