@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from enum import IntEnum
 from operator import attrgetter, itemgetter
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -23,6 +23,12 @@ from sitl.log import wire
 
 ARMED_FLAG = 128   # MAV_MODE_FLAG_SAFETY_ARMED
 N_CONTROLS = 16    # HIL_ACTUATOR_CONTROLS.controls
+
+
+class ToLog(Protocol):
+    """A record that gives its log mapping when asked (`SensorFrame`)."""
+
+    def to_log(self) -> Mapping[str, Any]: ...
 
 
 class Kind(IntEnum):

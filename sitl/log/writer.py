@@ -736,12 +736,16 @@ class RunLog:
             self._write("/sim/forces", ns, forces_data[i])
             self._write("/sim/actuators", ns, act_data[i])
 
-    def log_sensors(self, step: int, t_s: float, sensors: Mapping[str, Any]) -> None:
+    def log_sensors(self, step: int, t_s: float, sensors: Mapping[str, Any] | block.ToLog) -> None:
         """Values sent at step k, one entry per sensor (`SensorFrame.to_log()`'s fields; numpy
-        arrays allowed; NaN is kept). Fields the schema does not know are dropped with a warning."""
+        arrays allowed; NaN is kept), or the frame itself (its `to_log()` is called when the block
+        is written, off the caller's thread). Fields the schema does not know are dropped with a
+        warning."""
         self._enqueue(block.Kind.SENSORS, (step, t_s, sensors))
 
-    def _put_sensors(self, step: int, t_s: float, sensors: Mapping[str, Any]) -> None:
+    def _put_sensors(self, step: int, t_s: float, sensors: Mapping[str, Any] | block.ToLog) -> None:
+        if not isinstance(sensors, Mapping):
+            sensors = sensors.to_log()
         step, t_s = int(step), float(t_s)
         cls = self._enc.sensors
         try:
