@@ -256,11 +256,13 @@ QueuedCall = tuple[block.Kind, tuple[Any, ...]]
 
 class _BlockThread:
     """The thread that writes the blocks handed over, in order (`write(block)`); an error it
-    meets is raised on the caller's thread at the next hand-over or `drain`."""
+    meets is raised on the caller's thread at the next hand-over or `drain`. At most one block
+    waits: a hand-over beyond it waits for the writer (a slower writer slows the run instead of
+    holding more unwritten steps)."""
 
     def __init__(self, write: Callable[[list[QueuedCall]], None]) -> None:
         self._write = write
-        self._blocks: queue.Queue[list[QueuedCall] | None] = queue.Queue()
+        self._blocks: queue.Queue[list[QueuedCall] | None] = queue.Queue(maxsize=1)
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, name="auv-sitl log writer", daemon=True)
         self._thread.start()
