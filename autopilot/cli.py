@@ -26,7 +26,7 @@ from autopilot.params import DEFAULT_SPECS, ParameterStore, load_param_file, par
 from auvlink.endpoints import Direction, EndpointError, parse_endpoint
 from auvlink.errors import ContractError
 from auvlink.ids import DEFAULT_GCS_ENDPOINTS as DEFAULT_ENDPOINTS
-from auvlink.version import package_version
+from auvlink.version import VersionAction
 from auvlink.process import ParentWatch, survive_closed_output
 from auvlink.signing import HIL_KEY_ENV, hil_key, read_key_file, signing_timestamp, write_new_key_file
 from autopilot.gcs.codec import GcsPolicy, Unsigned
@@ -105,7 +105,7 @@ def gcs_policy(args: argparse.Namespace) -> GcsPolicy:
 
 def build_parser() -> argparse.ArgumentParser:
     p = _Parser(prog=prog_name(), description="auv-sitl PID autopilot (MAVLink HIL client)")
-    p.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
+    p.add_argument("--version", action=VersionAction)
     p.add_argument("--hil", default=DEFAULT_HIL, help=f"simulator address (default {DEFAULT_HIL})")
     p.add_argument("--mission", metavar="FILE",
                    help="closed- or open-loop event file (CSV), or a QGroundControl .plan")

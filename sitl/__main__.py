@@ -2,7 +2,8 @@
 
 import sys
 
-from sitl.cli import main
+from sitl.cli import main, skip_exit_collections
 
 if __name__ == "__main__":
+    skip_exit_collections()
     sys.exit(main(["sim", *sys.argv[1:]]))

@@ -8,13 +8,16 @@ traceback (exit code 1); Ctrl-C ends with exit code 130.
 from __future__ import annotations
 
 import argparse
+import atexit
+import gc
+import importlib
 import os
 import sys
 from collections.abc import Sequence
 
 from autopilot.errors import AutopilotError
 from auvlink.errors import ContractError
-from auvlink.version import package_version
+from auvlink.version import VersionAction
 from sitl.errors import SitlError
 
 # The base class of each package's user-facing errors (`auv-sitl run` reads missions and
@@ -29,40 +32,69 @@ def _autopilot(autopilot_args: Sequence[str]) -> int:
     return 0  # not reached
 
 
-def build_parser() -> argparse.ArgumentParser:
-    from sitl.harness import bench, launcher, missions, openloop, sweep, vehicle_check
-    from sitl.harness.campaign import cli as campaign
-    from sitl.sim import simulate
-    from sitl.log.tools import bench as logbench
-    from sitl.log.tools import export, info, plot, recover, replay, resim
+# Each subcommand and the module whose ``add_parser`` mounts it, in the order ``--help`` lists them
+# ("autopilot" is mounted here). A command line naming one imports that module alone: the
+# others' imports (scipy.optimize, numba, Dask, the log tools: ≈ 1 s) would come before every
+# run, the simulator process's own (``python -m sitl`` is ``auv-sitl sim``) included.
+COMMANDS: tuple[tuple[str, str | None], ...] = (
+    ("run", "sitl.harness.launcher"),
+    ("missions", "sitl.harness.missions"),
+    ("openloop", "sitl.harness.openloop"),
+    ("campaign", "sitl.harness.campaign.cli"),
+    ("sweep", "sitl.harness.sweep"),
+    ("sim", "sitl.sim.simulate"),
+    ("autopilot", None),
+    ("bench", "sitl.harness.bench"),
+    ("vehicle", "sitl.harness.vehicle_check"),
+    ("info", "sitl.log.tools.info"),
+    ("recover", "sitl.log.tools.recover"),
+    ("export", "sitl.log.tools.export"),
+    ("plot", "sitl.log.tools.plot"),
+    ("replay", "sitl.log.tools.replay"),
+    ("resim", "sitl.log.tools.resim"),
+    ("logbench", "sitl.log.tools.bench"),
+)
 
+
+def build_parser(command: str | None = None) -> argparse.ArgumentParser:
+    """The ``auv-sitl`` parser with every subcommand, or only ``command``'s when it names one
+    (what ``main`` builds for a command line that starts with it)."""
     parser = argparse.ArgumentParser(
         prog="auv-sitl",
         description="MAVLink SITL simulator and PID autopilot for torpedo-shaped AUVs (ETV, REMUS 100).",
     )
-    parser.add_argument("--version", action="version", version=f"%(prog)s {package_version()}")
+    parser.add_argument("--version", action=VersionAction)
     sub = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
-    launcher.add_parser(sub)
-    missions.add_parser(sub)
-    openloop.add_parser(sub)
-    campaign.add_parser(sub)
-    sweep.add_parser(sub)
-    simulate.add_parser(sub)
-    ap = sub.add_parser("autopilot", help="run the autopilot process (same as python -m autopilot)",
-                        add_help=False)
-    ap.add_argument("autopilot_args", nargs=argparse.REMAINDER)   # for the help text: main() hands them on
-    bench.add_parser(sub)
-    vehicle_check.add_parser(sub)
-    for tool in (info, recover, export, plot, replay, resim, logbench):
-        tool.add_parser(sub)
+    known = [name for name, _ in COMMANDS]
+    for name, module in COMMANDS:
+        if command in known and name != command:
+            continue
+        if module is None:
+            ap = sub.add_parser("autopilot", help="run the autopilot process (same as python -m autopilot)",
+                                add_help=False)
+            ap.add_argument("autopilot_args", nargs=argparse.REMAINDER)   # for the help text: main() hands them on
+        else:
+            importlib.import_module(module).add_parser(sub)
     return parser
 
 
+def skip_exit_collections() -> None:
+    """For a process that ends when its command returns: `gc.freeze` at exit, before the
+    interpreter's final garbage collections, which would walk every object still alive — ≈ 0.3–0.7 s
+    of CPU after a run that loaded numba's kernels, between the last line and the process's end.
+    atexit handlers, thread joins and the standard streams' flush still run; only objects in
+    reference cycles are left to the operating system."""
+    atexit.register(gc.freeze)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """``auv-sitl ARGS``; with ``argv`` None, this process's own command line (it exits next)."""
+    if argv is None:
+        skip_exit_collections()
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["autopilot"]:   # argparse would take the autopilot's options (--help …) as its own
         return _autopilot(argv[1:])
-    parser = build_parser()
+    parser = build_parser(argv[0] if argv else None)
     args = parser.parse_args(argv)
     try:
         return int(args.func(args) or 0)

@@ -34,12 +34,13 @@ import argparse
 import json
 import math
 import os
+import queue
 import signal
 import socket
 import subprocess
 import sys
 import threading
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -351,6 +352,7 @@ class _Progress:
     def close(self) -> None:
         if self.bar is not None:
             self.bar.close()
+            self.bar = None
 
 
 def progress_mode(no_progress: bool, stderr_is_terminal: bool) -> str:
@@ -394,26 +396,36 @@ class _Processes:
     interrupted: bool
     sim_time_s: float                # from the simulator's progress lines
     wall_time_s: float
-    ap_lines: list[str]
+    ap_lines: list[str]              # complete after finish()
     sim_err: list[str]
+    finish: Callable[[], None]       # waits for the autopilot (told to stop) and the output readers
 
 
 def _fly(o: MissionOptions) -> RunOutcome:
     plan = _prepare(o)
     procs = _run_processes(o, plan)
+    try:
+        outcome = _outcome(o, plan, procs)    # while the autopilot exits
+    finally:
+        procs.finish()
+    if o.verbose:
+        for line in procs.ap_lines:
+            print(f"autopilot | {line.rstrip()}", file=sys.stderr)
+    return outcome
+
+
+def _outcome(o: MissionOptions, plan: _Plan, procs: _Processes) -> RunOutcome:
     if procs.interrupted:
         return RunOutcome(o, EXIT_INTERRUPTED, "interrupted", "stopped by Ctrl-C", plan.log_path, procs.sim_time_s,
                           procs.wall_time_s, None)
     if procs.sim_rc < 0:
         return _killed(o, plan, procs)
     if procs.sim_rc == EXIT_USAGE or not plan.log_path.exists():
+        procs.finish()   # the autopilot's last lines may name the problem
         detail = (next((l for l in reversed(procs.sim_err) if l.strip()), "")
                   or next((l for l in reversed(procs.ap_lines) if "error" in l), ""))
         raise UsageError(detail.strip().removeprefix("auv-sitl sim: error: ")
                          or f"the simulator exited with code {procs.sim_rc}")
-    if o.verbose:
-        for line in procs.ap_lines:
-            print(f"autopilot | {line.rstrip()}", file=sys.stderr)
     return _judge(o, plan, procs)
 
 
@@ -466,10 +478,12 @@ def _prepare(o: MissionOptions) -> _Plan:
 
 
 def _run_processes(o: MissionOptions, plan: _Plan) -> _Processes:
-    """Start the simulator and the autopilot, show progress, wait for the simulator, stop the
-    autopilot; on Ctrl-C stop both (the simulator closes its log). Both get the run's HIL key in
-    their environment (never on a command line, which other local users can read): the link is
-    signed, so no third process can take it (docs/hil.md "Signing")."""
+    """Start the simulator and the autopilot, show progress, wait for the simulator, tell the
+    autopilot to stop; on Ctrl-C stop both (the simulator closes its log). Returns as soon as the
+    simulator has ended: the caller reads the log while the autopilot exits, then calls
+    ``finish()`` (waits for it and for the output readers). Both get the run's HIL key in their
+    environment (never on a command line, which other local users can read): the link is signed,
+    so no third process can take it (docs/hil.md "Signing")."""
     env = dict(os.environ, PYTHONUNBUFFERED="1", **{HIL_KEY_ENV: new_passphrase()})
     t0 = clock.monotonic()
     sim = subprocess.Popen(_sim_command(o, plan), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
@@ -480,53 +494,64 @@ def _run_processes(o: MissionOptions, plan: _Plan) -> _Processes:
     sim_err: list[str] = []
     assert sim.stdout is not None and sim.stderr is not None and ap.stdout is not None  # stdout=/stderr=PIPE
     sim_out, sim_errors, ap_out = sim.stdout, sim.stderr, ap.stdout
+    ended: queue.SimpleQueue[subprocess.Popen] = queue.SimpleQueue()   # each process once, when it exits
     readers = [threading.Thread(target=progress.feed, args=(sim_out,), daemon=True),
                threading.Thread(target=lambda: sim_err.extend(sim_errors), daemon=True),
-               threading.Thread(target=lambda: ap_lines.extend(ap_out), daemon=True)]
+               threading.Thread(target=lambda: ap_lines.extend(ap_out), daemon=True),
+               *(threading.Thread(target=_report_exit, args=(p, ended), daemon=True) for p in (sim, ap))]
     for r in readers:
         r.start()
     interrupted = False
     try:
-        while True:
-            try:
-                sim_rc = sim.wait(timeout=0.2)
-                break
-            except subprocess.TimeoutExpired:
-                if ap.poll() == EXIT_USAGE:
-                    # the autopilot refused its command line (e.g. a parameter value): stop at once
-                    # instead of waiting for the simulator's connect timeout
-                    sim.send_signal(signal.SIGINT)
-                    try:
-                        sim.wait(timeout=15)
-                    except subprocess.TimeoutExpired:   # still busy (compiling its kernels on a fresh install)
-                        sim.kill()
-                        sim.wait()
-                    for r in readers:
-                        r.join(timeout=2)
-                    detail = next((l for l in reversed(ap_lines) if l.strip()), "the autopilot refused its arguments")
-                    raise UsageError(detail.strip().removeprefix("autopilot: error: "))
+        while (proc := ended.get()) is not sim:   # the autopilot ended first
+            if proc.returncode == EXIT_USAGE:
+                # the autopilot refused its command line (e.g. a parameter value): stop at once
+                # instead of waiting for the simulator's connect timeout
+                sim.send_signal(signal.SIGINT)
+                try:
+                    sim.wait(timeout=15)
+                except subprocess.TimeoutExpired:   # still busy (compiling its kernels on a fresh install)
+                    sim.kill()
+                    sim.wait()
+                _join(readers)
+                progress.close()
+                detail = next((l for l in reversed(ap_lines) if l.strip()), "the autopilot refused its arguments")
+                raise UsageError(detail.strip().removeprefix("autopilot: error: "))
+        sim_rc = sim.wait()
     except KeyboardInterrupt:
         interrupted = True
         for proc in (sim, ap):
-            if proc.poll() is None:
+            if proc.returncode is None:
                 proc.send_signal(signal.SIGINT)
         try:
             sim_rc = sim.wait(timeout=15)
         except subprocess.TimeoutExpired:
             sim.kill()
             sim_rc = sim.wait()
-    finally:
-        if ap.poll() is None:
-            ap.send_signal(signal.SIGTERM)
+    wall_s = clock.monotonic() - t0
+    if ap.returncode is None:
+        ap.send_signal(signal.SIGTERM)
+
+    def finish() -> None:
         try:
             ap.wait(timeout=5)
         except subprocess.TimeoutExpired:
             ap.kill()
             ap.wait()
-        for r in readers:
-            r.join(timeout=2)
+        _join(readers)
         progress.close()
-    return _Processes(sim_rc, interrupted, progress.t_s, clock.monotonic() - t0, ap_lines, sim_err)
+
+    return _Processes(sim_rc, interrupted, progress.t_s, wall_s, ap_lines, sim_err, finish)
+
+
+def _report_exit(proc: subprocess.Popen, ended: queue.SimpleQueue[subprocess.Popen]) -> None:
+    proc.wait()
+    ended.put(proc)
+
+
+def _join(threads: Sequence[threading.Thread], timeout_s: float = 2.0) -> None:
+    for t in threads:
+        t.join(timeout=timeout_s)
 
 
 def _killed(o: MissionOptions, plan: _Plan, procs: _Processes) -> RunOutcome:

@@ -12,11 +12,10 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from scipy.optimize import brentq
-
-from sitl.plant import state
+from sitl.plant import model, state
 from sitl.plant.model import submerged_fraction
 from sitl.plant.params import VehicleParams
+from sitl.plant.stored import stored
 
 
 def floating_attitude_rad(params: VehicleParams) -> tuple[float, float]:
@@ -36,6 +35,14 @@ def floating_depth_m(params: VehicleParams) -> float | None:
     if ratio >= 1.0:
         return None
     R = params.hull_radius_m
+    # computed once per (ratio, R) and stored (`sitl.plant.stored`): a run need not import scipy
+    return float(stored("floating_depth", (ratio, R), lambda: np.array(_waterline_m(ratio, R)),
+                        code=(__file__, model.__file__)))
+
+
+def _waterline_m(ratio: float, R: float) -> float:
+    from scipy.optimize import brentq
+
     return float(brentq(lambda z: submerged_fraction(z, R) - ratio, -R, R, xtol=1e-14, rtol=1e-14))
 
 

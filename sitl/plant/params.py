@@ -21,6 +21,7 @@ import numpy as np
 from sitl.errors import SitlError
 from sitl.plant.frames import skew as skew_kernel
 from sitl.plant.model import FIN_TABLE_STEP_RAD
+from sitl.plant.stored import stored
 
 # Reading a vehicle runs the skew kernel's own source uncompiled (numba's `py_func`): its first
 # compiled call would load numba's CPU target (≈ 0.3–0.5 s) in every process that only reads a
@@ -80,7 +81,15 @@ class FinAero:
 
 def resampled_fin_tables(aero: FinAero) -> tuple[np.ndarray, np.ndarray]:
     """(C_L, C_D) of ``aero`` on the uniform ``FIN_TABLE_STEP_RAD`` grid from α = 0 (C_L already
-    times ``cl_3d_factor``), through a monotone cubic mirrored about 0 (odd C_L, even C_D)."""
+    times ``cl_3d_factor``), through a monotone cubic mirrored about 0 (odd C_L, even C_D).
+    Computed once per table content and stored (`sitl.plant.stored`): a run reads the same bits
+    without importing scipy."""
+    tables = stored("fin_tables", (aero.alpha_rad, aero.cl, aero.cd, aero.cl_3d_factor, FIN_TABLE_STEP_RAD),
+                    lambda: np.stack(_pchip_fin_tables(aero)), code=(__file__,))
+    return tables[0], tables[1]
+
+
+def _pchip_fin_tables(aero: FinAero) -> tuple[np.ndarray, np.ndarray]:
     from scipy.interpolate import PchipInterpolator
 
     n = int(math.ceil(aero.alpha_rad[-1] / FIN_TABLE_STEP_RAD)) + 1
