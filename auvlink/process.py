@@ -7,6 +7,8 @@ disarms and tells its ground station — and exit with its stated status.
 
 from __future__ import annotations
 
+import atexit
+import gc
 import os
 import sys
 from typing import TextIO
@@ -58,3 +60,12 @@ def survive_closed_output() -> None:
     """Make ``sys.stdout`` and ``sys.stderr`` drop what a dead reader cannot take."""
     sys.stdout = _Forgiving(sys.stdout)
     sys.stderr = _Forgiving(sys.stderr)
+
+
+def skip_exit_collections() -> None:
+    """For a process that ends when its command returns: `gc.freeze` at exit, before the
+    interpreter's final garbage collections, which would walk every object still alive — ≈ 0.3–0.7 s
+    of CPU in the simulator after a run with numba's kernels, ≈ 0.15 s in the autopilot, between
+    its last line and its end (the launcher waits for both). atexit handlers, thread joins and the
+    standard streams' flush still run; objects left in reference cycles go with the process."""
+    atexit.register(gc.freeze)

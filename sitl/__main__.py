@@ -2,7 +2,8 @@
 
 import sys
 
-from sitl.cli import main, skip_exit_collections
+from auvlink.process import skip_exit_collections
+from sitl.cli import main
 
 if __name__ == "__main__":
     skip_exit_collections()

@@ -8,8 +8,6 @@ traceback (exit code 1); Ctrl-C ends with exit code 130.
 from __future__ import annotations
 
 import argparse
-import atexit
-import gc
 import importlib
 import os
 import sys
@@ -17,6 +15,7 @@ from collections.abc import Sequence
 
 from autopilot.errors import AutopilotError
 from auvlink.errors import ContractError
+from auvlink.process import skip_exit_collections
 from auvlink.version import VersionAction
 from sitl.errors import SitlError
 
@@ -76,15 +75,6 @@ def build_parser(command: str | None = None) -> argparse.ArgumentParser:
         else:
             importlib.import_module(module).add_parser(sub)
     return parser
-
-
-def skip_exit_collections() -> None:
-    """For a process that ends when its command returns: `gc.freeze` at exit, before the
-    interpreter's final garbage collections, which would walk every object still alive — ≈ 0.3–0.7 s
-    of CPU after a run that loaded numba's kernels, between the last line and the process's end.
-    atexit handlers, thread joins and the standard streams' flush still run; only objects in
-    reference cycles are left to the operating system."""
-    atexit.register(gc.freeze)
 
 
 def main(argv: Sequence[str] | None = None) -> int:
