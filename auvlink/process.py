@@ -9,8 +9,10 @@ from __future__ import annotations
 
 import atexit
 import gc
+import json
 import os
 import sys
+from collections.abc import Callable, Sequence
 from typing import TextIO
 
 
@@ -69,3 +71,20 @@ def skip_exit_collections() -> None:
     its last line and its end (the launcher waits for both). atexit handlers, thread joins and the
     standard streams' flush still run; objects left in reference cycles go with the process."""
     atexit.register(gc.freeze)
+
+
+#: The one argument with which ``auv-sitl run`` starts both processes before its checks of the
+#: mission are done: each loads its modules meanwhile, then reads its arguments from stdin.
+ARGS_ON_STDIN = "--args-on-stdin"
+
+
+def command_line(argv: Sequence[str], prepare: Callable[[], None]) -> list[str] | None:
+    """``argv``; or, when it is ``[ARGS_ON_STDIN]``, ``prepare()`` (the process's start-up work:
+    imports, nothing a user would see) and then the arguments read as one JSON list from a line of
+    stdin. None when stdin gives none: the launcher found a problem (or is gone), so the process
+    ends having done nothing else."""
+    if list(argv) != [ARGS_ON_STDIN]:
+        return list(argv)
+    prepare()
+    line = sys.stdin.readline()
+    return [str(a) for a in json.loads(line)] if line.strip() else None

@@ -1,6 +1,6 @@
 """The timeline of one ``auv-sitl run`` (issue 11: the fixed cost of a run), from the system calls.
 
-    python bench/bench_startup.py [--repeats N] [TREE]
+    python bench/bench_startup.py [--repeats N] [--cpu] [TREE]
 
 Runs ``auv-sitl run missions/quick_dive_turn.csv --no-progress`` of TREE (default: this tree)
 under ``strace -f`` (execve, exit_group, bind, openat, kill and the HIL socket's sendto/recvfrom)
@@ -10,6 +10,8 @@ the kernel cache loaded (numba's ``.nbi`` files), the HIL socket bound, ``git re
 log opened, the first and last lockstep exchange, each process's exit, the launcher's reading of
 the log (the report) and its exit. strace slows the system calls it stops at (the loop most: each
 step's two), so compare stages between trees, not with an untraced run's wall time.
+``--cpu`` prints instead each process's start-up CPU, untraced: the launcher's imports and
+checks, and the simulator's and the autopilot's up to where each waits for the other.
 """
 
 from __future__ import annotations
@@ -102,11 +104,82 @@ def stages(rows: list[tuple[int, float, str]]) -> dict[str, float]:
     return dict(sorted(out.items(), key=lambda kv: kv[1]))
 
 
+_LAUNCHER_CPU = """
+import resource, sys, time
+from sitl.harness import launcher
+from sitl.cli import build_parser
+try:
+    parser = build_parser("run")
+except TypeError:   # a tree whose parser mounts every command
+    parser = build_parser()
+args = parser.parse_args(["run", sys.argv[1], "--no-progress", "--log", sys.argv[2]])
+o = launcher.MissionOptions(mission=args.mission, **launcher.options_from_args(args))
+launcher._prepare(o)
+r = resource.getrusage(resource.RUSAGE_SELF)
+print(r.ru_utime + r.ru_stime)
+"""
+
+
+def _idle_cpu_s(argv: list[str], env: dict[str, str], settle_s: float = 0.3, limit_s: float = 60.0) -> float:
+    """CPU seconds a process has used once it waits (its CPU time stops growing for ``settle_s``):
+    its start-up, up to where it waits for its peer."""
+    import time
+
+    proc = subprocess.Popen(argv, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    tick = os.sysconf("SC_CLK_TCK")
+    try:
+        last, since, deadline = -1.0, time.monotonic(), time.monotonic() + limit_s
+        while time.monotonic() < deadline:
+            fields = Path(f"/proc/{proc.pid}/stat").read_text().rsplit(")", 1)[1].split()
+            cpu = (int(fields[11]) + int(fields[12])) / tick     # utime + stime
+            if cpu != last:
+                last, since = cpu, time.monotonic()
+            elif time.monotonic() - since >= settle_s:
+                return cpu
+            time.sleep(0.02)
+        raise RuntimeError(f"{argv[:3]} never settled")
+    finally:
+        proc.kill()
+        proc.wait()
+
+
+def startup_cpu(tree: Path, scratch: Path) -> dict[str, float]:
+    """CPU ms of each process's start-up: the launcher up to the children's start (imports and
+    checks), the simulator and the autopilot up to where each waits for the other."""
+    import socket
+
+    env = {**os.environ, "PYTHONPATH": str(tree), "AUV_SITL_HIL_KEY": "00" * 32}
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    mission = str(tree / "missions" / "quick_dive_turn.csv")
+    launcher = subprocess.run([sys.executable, "-c", _LAUNCHER_CPU, mission, str(scratch / "l.mcap")], env=env,
+                              cwd=scratch, capture_output=True, text=True, check=True)
+    sim = _idle_cpu_s([sys.executable, "-m", "sitl", "--vehicle", "etv", "--hil", f"udp:127.0.0.1:{port}",
+                       "--duration", "490", "--log", str(scratch / "s.mcap"), "--connect-timeout", "60"], env)
+    ap = _idle_cpu_s([sys.executable, "-m", "autopilot", "--hil", f"udp:127.0.0.1:{port + 1}", "--mission", mission,
+                      "--auto-arm", "--max-rpm", "2200.0", "--fin-max-deg", "15.0", "--gcs", "none",
+                      "--startup-timeout", "60"], env)
+    return {"launcher, before the children start": 1000.0 * float(launcher.stdout.split()[-1]),
+            "simulator, up to waiting for the autopilot": 1000.0 * sim,
+            "autopilot, up to waiting for the simulator": 1000.0 * ap}
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("tree", nargs="?", type=Path, default=Path(__file__).resolve().parent.parent)
     ap.add_argument("--repeats", type=int, default=1)
+    ap.add_argument("--cpu", action="store_true", help="instead: each process's start-up CPU (min of the repeats)")
     args = ap.parse_args()
+    if args.cpu:
+        cpus = []
+        for _ in range(args.repeats):
+            with tempfile.TemporaryDirectory() as tmp:
+                cpus.append(startup_cpu(args.tree.resolve(), Path(tmp)))
+        for n in cpus[0]:
+            print(f"{n:50s} {min(c[n] for c in cpus):7.0f} ms CPU (min of {len(cpus)}; "
+                  f"median {statistics.median(c[n] for c in cpus):.0f})")
+        return
     runs = []
     for _ in range(args.repeats):
         with tempfile.TemporaryDirectory() as tmp:

@@ -1,9 +1,13 @@
 """``auv-sitl run MISSION``: fly a mission end to end — simulator and autopilot as two processes.
 
-The launcher validates the mission and the flags (one-line errors), starts ``python -m sitl``
-(the simulator, HIL server) and ``python -m autopilot`` (the vehicle's software) on a free
-loopback port, shows progress, waits for the simulator to finish, stops the autopilot, reads the
-run's MCAP log and prints the mission report (``sitl/harness/mission_report.py``). Exit codes:
+The launcher starts ``python -m sitl`` (the simulator, HIL server) and ``python -m autopilot`` (the
+vehicle's software) at once, each told to wait for its arguments (`auvlink.process.command_line`),
+so that their imports and numba's start-up overlap its own work; it then validates the mission
+and the flags (one-line errors: both processes are killed before they have done anything), hands
+the simulator its arguments (a free loopback port), the autopilot its own once the simulator is
+listening, shows progress, waits for the simulator to finish, stops the autopilot, reads the
+run's MCAP log while the autopilot exits and prints the mission report
+(``sitl/harness/mission_report.py``). Exit codes:
 
 ====  ==========================================================================
 0     the mission completed and every check passed
@@ -24,8 +28,8 @@ From Python the same run is ``run_mission(MISSION, ...)``, which returns a ``Run
 (``sitl.run_mission``; the ``fly_mission`` fixture calls it too).
 
 This is the one module that knows both processes: it reads the mission file with the
-autopilot's parser (to reject a bad file before anything starts), but it shares nothing with
-either process at run time except command lines and the log.
+autopilot's parser (to reject a bad file before anything is flown), but it shares nothing with
+either process at run time except their arguments and the log.
 """
 
 from __future__ import annotations
@@ -40,21 +44,24 @@ import socket
 import subprocess
 import sys
 import threading
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
+from auvlink.process import ARGS_ON_STDIN
 from auvlink.signing import HIL_KEY_ENV, new_passphrase
 from sitl import clock
 from sitl.errors import UsageError, user_path
 from sitl.harness import preflight
 from sitl.harness.missions import resolve_mission
 from sitl.log import live
-from sitl.harness.mission_report import MissionReport, analyse, format_report, merge_checks, trace_from_log
-from sitl.sim.faults import fault_outcome, parse_faults
-from sitl.plant.params import VehicleParams, load_vehicle, vehicle_path
-from sitl.plant.sensors import sensor_params_from_mapping
+
+# The plant (numpy, numba), the report and the faults are imported where they are used: the
+# simulator starts before they load (`_start_simulator`), so their ≈ 0.4 s overlap its own start-up.
+if TYPE_CHECKING:
+    from sitl.harness.mission_report import MissionReport
+    from sitl.plant.params import VehicleParams
 
 EXIT_CHECK_FAILED = 1
 EXIT_USAGE = 2
@@ -146,6 +153,8 @@ class RunOutcome:
             if self.surfaced_for_depth_loss:
                 lines.append("  the autopilot lost depth, aborted the mission and surfaced")
         if self.report is not None:
+            from sitl.harness.mission_report import format_report
+
             lines.append(format_report(self.report))
         lines.append(f"log:     {self.log_path}")
         verdict = {0: "PASSED", EXIT_CHECK_FAILED: "FAILED (a check failed)", EXIT_INTERRUPTED: "INTERRUPTED",
@@ -212,6 +221,8 @@ def loiter_items(path: str) -> frozenset[int]:
 def autopilot_param_files(vehicle: str, extra: list[str], use_vehicle_file: bool = True) -> list[Path]:
     """The autopilot's parameter files, in the order applied: the vehicle's own gains (``NAME.parm``
     beside its TOML, as ArduPilot SITL keeps default parameters per frame), then ``--param-file``."""
+    from sitl.plant.params import vehicle_path
+
     own = vehicle_path(vehicle).with_suffix(".parm")
     return ([own] if use_vehicle_file and own.is_file() else []) + [Path(f) for f in extra]
 
@@ -402,8 +413,16 @@ class _Processes:
 
 
 def _fly(o: MissionOptions) -> RunOutcome:
-    plan = _prepare(o)
-    procs = _run_processes(o, plan)
+    # both start at once: their imports (and numba's start-up) run while the launcher checks
+    env = dict(os.environ, PYTHONUNBUFFERED="1", **{HIL_KEY_ENV: new_passphrase()})
+    sim = _start_process("sitl", env)
+    ap = _start_process("autopilot", env, merge_stderr=True)
+    try:
+        plan = _prepare(o)
+    except BaseException:
+        _stop_unstarted(sim, ap)
+        raise
+    procs = _run_processes(o, plan, sim, ap)
     try:
         outcome = _outcome(o, plan, procs)    # while the autopilot exits
     finally:
@@ -430,7 +449,13 @@ def _outcome(o: MissionOptions, plan: _Plan, procs: _Processes) -> RunOutcome:
 
 
 def _prepare(o: MissionOptions) -> _Plan:
-    """Check everything the two processes would refuse, before either starts (one-line errors)."""
+    """Check everything the two processes would refuse, before the simulator is given its
+    arguments and the autopilot starts (one-line errors)."""
+    from sitl.harness.mission_report import merge_checks
+    from sitl.plant.params import load_vehicle
+    from sitl.plant.sensors import sensor_params_from_mapping
+    from sitl.sim.faults import parse_faults
+
     params = load_vehicle(o.vehicle)
     sensor_params_from_mapping(params.sensors, source=str(params.source))  # the simulator's check, before it starts
     fin_max_deg = math.degrees(min(f.max_deflection_rad for f in params.fins))
@@ -477,32 +502,60 @@ def _prepare(o: MissionOptions) -> _Plan:
     return plan
 
 
-def _run_processes(o: MissionOptions, plan: _Plan) -> _Processes:
-    """Start the simulator and the autopilot, show progress, wait for the simulator, tell the
-    autopilot to stop; on Ctrl-C stop both (the simulator closes its log). Returns as soon as the
-    simulator has ended: the caller reads the log while the autopilot exits, then calls
-    ``finish()`` (waits for it and for the output readers). Both get the run's HIL key in their
-    environment (never on a command line, which other local users can read): the link is signed,
+def _start_process(module: str, env: Mapping[str, str], merge_stderr: bool = False) -> subprocess.Popen:
+    """``python -m MODULE`` started before its command line is known (`auvlink.process.ARGS_ON_STDIN`:
+    it loads its modules meanwhile; `_give_arguments` sends them). Its environment carries the
+    run's HIL key (never a command line, which other local users can read): the link is signed,
     so no third process can take it (docs/hil.md "Signing")."""
-    env = dict(os.environ, PYTHONUNBUFFERED="1", **{HIL_KEY_ENV: new_passphrase()})
+    return subprocess.Popen([sys.executable, "-m", module, ARGS_ON_STDIN], stdin=subprocess.PIPE,
+                            stdout=subprocess.PIPE, stderr=subprocess.STDOUT if merge_stderr else subprocess.PIPE,
+                            text=True, env=env)
+
+
+def _give_arguments(proc: subprocess.Popen, command: Sequence[str]) -> None:
+    """The arguments of a `_start_process` process (``command`` without ``python -m MODULE``)."""
+    assert proc.stdin is not None   # stdin=PIPE
+    try:
+        proc.stdin.write(json.dumps(list(command[3:])) + "\n")
+        proc.stdin.close()
+    except BrokenPipeError:        # it died starting up: its exit status and output say why
+        pass
+
+
+def _stop_unstarted(*procs: subprocess.Popen) -> None:
+    """Processes still waiting for their arguments have only imported modules (no file, no socket)."""
+    for proc in procs:
+        proc.kill()
+        proc.wait()
+
+
+def _run_processes(o: MissionOptions, plan: _Plan, sim: subprocess.Popen, ap: subprocess.Popen) -> _Processes:
+    """Give the started simulator its arguments, and the autopilot its own once the simulator is
+    listening (its first line: the autopilot heart-beats once a wall second until answered, so a
+    heartbeat sent before the simulator's socket exists costs up to a second); show progress,
+    wait for the simulator, tell the autopilot to stop; on Ctrl-C stop both (the simulator closes
+    its log). Returns as soon as the simulator has ended: the caller reads the log while the
+    autopilot exits, then calls ``finish()`` (waits for it and for the output readers)."""
     t0 = clock.monotonic()
-    sim = subprocess.Popen(_sim_command(o, plan), stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=env)
-    ap = subprocess.Popen(_autopilot_command(o, plan), stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                          env=env)
+    _give_arguments(sim, _sim_command(o, plan))
     progress = _Progress(plan.sim_duration_s, progress_mode(not o.progress, sys.stderr.isatty()))
     ap_lines: list[str] = []
     sim_err: list[str] = []
     assert sim.stdout is not None and sim.stderr is not None and ap.stdout is not None  # stdout=/stderr=PIPE
     sim_out, sim_errors, ap_out = sim.stdout, sim.stderr, ap.stdout
     ended: queue.SimpleQueue[subprocess.Popen] = queue.SimpleQueue()   # each process once, when it exits
-    readers = [threading.Thread(target=progress.feed, args=(sim_out,), daemon=True),
+    listening = threading.Event()    # the simulator printed its first line (or ended)
+    readers = [threading.Thread(target=progress.feed, args=(_noting_first_line(sim_out, listening),), daemon=True),
                threading.Thread(target=lambda: sim_err.extend(sim_errors), daemon=True),
                threading.Thread(target=lambda: ap_lines.extend(ap_out), daemon=True),
                *(threading.Thread(target=_report_exit, args=(p, ended), daemon=True) for p in (sim, ap))]
     for r in readers:
         r.start()
-    interrupted = False
+    interrupted = ap_started = False
     try:
+        listening.wait()
+        _give_arguments(ap, _autopilot_command(o, plan))
+        ap_started = True
         while (proc := ended.get()) is not sim:   # the autopilot ended first
             if proc.returncode == EXIT_USAGE:
                 # the autopilot refused its command line (e.g. a parameter value): stop at once
@@ -520,6 +573,8 @@ def _run_processes(o: MissionOptions, plan: _Plan) -> _Processes:
         sim_rc = sim.wait()
     except KeyboardInterrupt:
         interrupted = True
+        if not ap_started:
+            ap.kill()       # still waiting for its arguments: nothing to stop cleanly
         for proc in (sim, ap):
             if proc.returncode is None:
                 proc.send_signal(signal.SIGINT)
@@ -542,6 +597,16 @@ def _run_processes(o: MissionOptions, plan: _Plan) -> _Processes:
         progress.close()
 
     return _Processes(sim_rc, interrupted, progress.t_s, wall_s, ap_lines, sim_err, finish)
+
+
+def _noting_first_line(lines: Iterable[str], seen: threading.Event) -> Iterator[str]:
+    """``lines``, setting ``seen`` at the first one and when they end."""
+    try:
+        for line in lines:
+            seen.set()
+            yield line
+    finally:
+        seen.set()
 
 
 def _report_exit(proc: subprocess.Popen, ended: queue.SimpleQueue[subprocess.Popen]) -> None:
@@ -572,7 +637,9 @@ def _killed(o: MissionOptions, plan: _Plan, procs: _Processes) -> RunOutcome:
 
 def _judge(o: MissionOptions, plan: _Plan, procs: _Processes) -> RunOutcome:
     """Read the run's log: the simulator's result, the mission report, the fault outcome."""
+    from sitl.harness.mission_report import analyse, trace_from_log
     from sitl.log.reader import read_messages
+    from sitl.sim.faults import fault_outcome
 
     _, scan = read_messages(plan.log_path, [])
     result = scan.metadata.get("sitl.result", {})

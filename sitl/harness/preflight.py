@@ -22,11 +22,14 @@ import math
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 
+from typing import TYPE_CHECKING
+
 from auvlink.eventfile import nearest
 from sitl.errors import UsageError, user_path
-from sitl.harness.mission_report import DEFAULT_CHECKS
-from sitl.plant.environment import Environment
-from sitl.plant.params import VehicleParams
+
+if TYPE_CHECKING:   # the plant imports numba: `auv-sitl run` checks its output paths before that loads
+    from sitl.plant.environment import Environment
+    from sitl.plant.params import VehicleParams
 
 #: autopilot parameters the launcher sets from the vehicle file (flag, what the vehicle says)
 VEHICLE_SET_PARAMS = ("MAX_RPM", "FIN_MAX_DEG")
@@ -34,6 +37,8 @@ VEHICLE_SET_PARAMS = ("MAX_RPM", "FIN_MAX_DEG")
 
 def check_file_checks(path: str, checks: Mapping[str, float], lines: Mapping[str, int]) -> None:
     """Every ``# check:`` of a mission file is one the report knows (docs/missions.md)."""
+    from sitl.harness.mission_report import DEFAULT_CHECKS
+
     for name in checks:
         if name not in DEFAULT_CHECKS:
             where = f"{path}:{lines[name]}" if name in lines else path

@@ -55,7 +55,7 @@ def test_a_bug_propagates_from_main(tmp_path, monkeypatch):
     def broken(*args, **kwargs):
         raise ValueError("a bug, not the user's mistake")
 
-    monkeypatch.setattr("sitl.harness.launcher.load_vehicle", broken)
+    monkeypatch.setattr("sitl.plant.params.load_vehicle", broken)
     with pytest.raises(ValueError, match="a bug"):
         cli.main(["run", str(mission), "--no-progress"])
     monkeypatch.setattr(autopilot.cli, "load_event_file", broken)
@@ -64,7 +64,7 @@ def test_a_bug_propagates_from_main(tmp_path, monkeypatch):
 
 
 @pytest.mark.parametrize("module, target, argv", [
-    ("sitl.cli", "sitl.harness.launcher.load_vehicle", ["run", "{mission}", "--no-progress"]),
+    ("sitl.cli", "sitl.plant.params.load_vehicle", ["run", "{mission}", "--no-progress"]),
     ("autopilot.cli", "autopilot.cli.load_event_file", ["--mission", "{mission}"]),
 ])
 def test_a_bug_on_the_command_line_shows_its_traceback_and_exits_1(tmp_path, module, target, argv):

@@ -50,9 +50,11 @@ def test_bad_mission_file_is_a_one_line_error_and_nothing_runs(tmp_path):
 
 def test_ctrl_c_stops_both_processes_and_leaves_a_readable_log(tmp_path):
     log = tmp_path / "interrupted.mcap"
+    marker = f"{os.getpid()}-{tmp_path.name}"      # inherited by both children (their arguments come on stdin)
     p = subprocess.Popen([sys.executable, "-m", "sitl.cli", "run", str(MISSIONS / "short_dive.csv"), "--log", str(log),
                           "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         start_new_session=True)
+                         start_new_session=True, env={**os.environ, "RUN_MISSIONS_TEST": marker})
+    assert len(_with_env("RUN_MISSIONS_TEST", marker)) >= 1     # the probe sees the run's processes
     deadline = clock.Deadline(60.0)
     while not (log.exists() and log.stat().st_size > 50_000):   # wait until it is flying
         assert not deadline.expired(), "the run never started logging"
@@ -66,8 +68,20 @@ def test_ctrl_c_stops_both_processes_and_leaves_a_readable_log(tmp_path):
     assert s.finished                                            # closed properly, not just recoverable
     assert next(t for t in s.topics if t.topic == "/sim/state").count > 10
     # no stray processes: both children have exited
-    ps = subprocess.run(["pgrep", "-f", str(log)], capture_output=True, text=True)
-    assert ps.stdout.strip() == ""
+    assert _with_env("RUN_MISSIONS_TEST", marker) == []
+
+
+def _with_env(name: str, value: str) -> list[int]:
+    """The pids of the live processes whose environment has ``name=value`` (from /proc)."""
+    want = f"{name}={value}".encode()
+    pids = []
+    for entry in Path("/proc").iterdir():
+        try:
+            if entry.name.isdigit() and want in (entry / "environ").read_bytes().split(b"\0"):
+                pids.append(int(entry.name))
+        except OSError:     # gone, or not ours to read
+            continue
+    return pids
 
 
 
