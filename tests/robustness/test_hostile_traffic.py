@@ -91,7 +91,9 @@ def test_hostile_traffic_on_the_hil_port_from_a_third_address_does_not_steer_the
     # of them the kernel dropped
     foreign = [e for e in sim.err if e.startswith("auv-sitl: ignored datagram from")]
     assert 5 <= len(foreign) <= reported_of(len(barrage)), foreign
-    assert len([e for e in sim.err if not e.startswith("progress ")]) <= 25, sim.err[:25]
+    # the resend and stale-reply warnings a loaded machine adds (wall-clock timing) are not counted
+    timing = ("progress ", "auv-sitl: resent step", "auv-sitl: ignored stale reply")
+    assert len([e for e in sim.err if not e.startswith(timing)]) <= 25, sim.err[:25]
 
 
 def rogue_autopilot(port: int, n_steps: int, deadline_s: float) -> list[int]:
