@@ -60,6 +60,38 @@ def test_a_poll_reads_a_bounded_number_of_datagrams():
         first = t.receive(0.0)
         assert len(first) == tr.MAX_PARSED_PER_POLL
         assert t.backlog == tr.MAX_READS_PER_POLL - tr.MAX_PARSED_PER_POLL   # the rest stays in the kernel
+        assert t.unread                              # the poll stopped at its read bound
         rest = len(drain(t, 0.0))                    # the backlog, then what the kernel kept
+        assert not t.unread
         assert tr.MAX_READS_PER_POLL - tr.MAX_PARSED_PER_POLL <= rest <= tr.MAX_READS_PER_POLL + 8 - tr.MAX_PARSED_PER_POLL
     t.close()
+
+
+def test_a_link_whose_poll_stopped_at_its_read_bound_is_due_at_once():
+    """The autopilot's loop polls a GCS link only at its deadline (autopilot/app.py): a flood keeps
+    the link due, even when all of it is shed (nothing kept for the next poll), so the kernel's
+    queue keeps draining (docs/robustness.md "Floods")."""
+    from autopilot.app import Vehicle
+    from autopilot.gcs import GcsLink
+
+    link = GcsLink(Vehicle(log=lambda line: None), ["udpin:127.0.0.1:0"])
+    port = link.local_address()[1]
+
+    def flood_and_poll(s: socket.socket) -> None:
+        for _ in range(tr.MAX_READS_PER_POLL + 8):
+            s.sendto(b"junk", ("127.0.0.1", port))
+        link.poll(0.0)
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        for _ in range(2):                           # the source's burst used up (no time passes)
+            flood_and_poll(s)
+            while link.next_deadline_s() == float("-inf"):
+                link.poll(0.0)
+        assert link.next_deadline_s() > 0.0          # idle: its telemetry and event cadence
+        shed = link.shed
+        flood_and_poll(s)
+        assert link.shed - shed == tr.MAX_READS_PER_POLL   # all of this poll's reads shed: no backlog
+        assert link.next_deadline_s() == float("-inf")     # but more waits in the kernel
+        link.poll(0.0)
+        assert link.next_deadline_s() > 0.0          # drained: due again at its cadence
+    link.close()
