@@ -42,8 +42,8 @@ DEFAULT_FLUSH_EVERY_STEPS = 50
 TRACK_MAX_POSES = 300
 NS_PER_S = 1_000_000_000
 TRAJECTORY_BLOCK_ROWS = 4096   # rows `log_trajectory` encodes at once
-BLOCK_MAX_STEPS = 256          # steps queued before their block is encoded and written
-BLOCK_INTERVAL_S = 0.2         # ... or this much wall time (with a clock): the live view's latency
+MAX_WAITING_BLOCKS = 64        # blocks (steps) handed to the writer thread and not yet written
+VECTOR_MIN_ROWS = 16           # fewer rows of a topic in a block: encoded row by row (numpy's set-up costs more)
 _ARMED_FLAG = block.ARMED_FLAG
 N_CONTROLS = block.N_CONTROLS
 
@@ -256,37 +256,46 @@ QueuedCall = tuple[block.Kind, tuple[Any, ...]]
 
 class _BlockThread:
     """The thread that writes the blocks handed over, in order (`write(block)`); an error it
-    meets is raised on the caller's thread at the next hand-over or `drain`. At most one block
-    waits: a hand-over beyond it waits for the writer (a slower writer slows the run instead of
-    holding more unwritten steps)."""
+    meets is raised on the caller's thread at the next hand-over or `drain`. When more than
+    `MAX_WAITING_BLOCKS` wait, a hand-over waits for them (a slower writer slows the run instead
+    of holding more unwritten steps)."""
 
-    def __init__(self, write: Callable[[list[QueuedCall]], None]) -> None:
+    def __init__(self, write: Callable[[list[QueuedCall], bool], None]) -> None:
         self._write = write
-        self._blocks: queue.Queue[list[QueuedCall] | None] = queue.Queue(maxsize=1)
+        self._blocks: queue.SimpleQueue[tuple[list[QueuedCall], bool] | threading.Event | None] = queue.SimpleQueue()
+        self._handed = 0      # blocks put: changed by the caller's thread only
+        self._written = 0     # blocks written: changed by the writer thread only
         self._error: BaseException | None = None
         self._thread = threading.Thread(target=self._run, name="auv-sitl log writer", daemon=True)
         self._thread.start()
 
     def _run(self) -> None:
         while True:
-            calls = self._blocks.get()
+            item = self._blocks.get()
+            if item is None:
+                return
+            if isinstance(item, threading.Event):
+                item.set()
+                continue
             try:
-                if calls is None:
-                    return
                 if self._error is None:
-                    self._write(calls)
+                    self._write(*item)
             except BaseException as e:  # noqa: BLE001 - handed to the caller's thread
                 self._error = e
-            finally:
-                self._blocks.task_done()
+            self._written += 1
 
-    def put(self, calls: list[QueuedCall]) -> None:
+    def put(self, calls: list[QueuedCall], close_chunk: bool) -> None:
         self._raise()
-        self._blocks.put(calls)
+        self._blocks.put((calls, close_chunk))
+        self._handed += 1
+        if self._handed - self._written > MAX_WAITING_BLOCKS:
+            self.drain()
 
     def drain(self) -> None:
         """Wait until every block handed over is written."""
-        self._blocks.join()
+        done = threading.Event()
+        self._blocks.put(done)
+        done.wait()
         self._raise()
 
     def stop(self) -> None:
@@ -309,11 +318,11 @@ class RunLog:
 
     The per-step calls are queued (`sitl.log.block`) and written a block of steps at a time,
     before a step's state: without a clock every `flush_every_steps` steps, on the caller's
-    thread (then the chunk is closed: deterministic chunks); with one, every `BLOCK_INTERVAL_S`
-    of wall time or `BLOCK_MAX_STEPS` steps, by a writer thread of the log's own (the caller's
-    thread only queues). Numpy arrays passed in are copied; mappings and lists are read when the
-    block is written, so pass ones that are not changed afterwards (the runner's are new each
-    step). A value the writer cannot encode raises at a later call (the next block or `close`).
+    thread (then the chunk is closed: deterministic chunks); with one, each step, by a writer
+    thread of the log's own (the caller's thread only queues). Numpy arrays passed in are
+    copied; mappings, lists and frames are read when the block is written, so pass ones that are
+    not changed afterwards (the runner's are new each step). A value the writer cannot encode
+    raises at a later call (the next block or `close`).
     """
 
     def __init__(
@@ -371,8 +380,6 @@ class RunLog:
         self._steps_since_flush = 0
         self._open_chunk_max_ns = 0
         self._last_flush_wall = now_fn() if now_fn is not None else 0.0
-        self._block_start_wall = self._last_flush_wall
-        self._block_interval_s = min(BLOCK_INTERVAL_S, self._flush_interval_s / 4)
         self._queue: list[QueuedCall] = []
         self._queued_steps = 0
         self._thread: _BlockThread | None = None
@@ -453,20 +460,22 @@ class RunLog:
             self._put_event(t_s, "warning", text)
 
     def _maybe_flush(self) -> None:
-        """Close the chunk when due: `flush_interval_s` of wall time since the last flush, less
-        one block interval (the block waited that long before it was written), so a record
-        reaches the file within `flush_interval_s` (plus one step); or `flush_every_steps` steps."""
+        """Close the chunk when due: `flush_interval_s` of wall time since the last flush, or
+        `flush_every_steps` steps without a clock."""
         # Never close a chunk holding only log_time 0: its start/end 0 could read as "empty".
         if self._open_chunk_max_ns == 0:
             return
-        if self._now_fn is not None:
-            now = self._now_fn()
-            if now - self._last_flush_wall < self._flush_interval_s - self._block_interval_s:
-                return
-            self._last_flush_wall = now
-        elif self._steps_since_flush < self._flush_every_steps:
-            return
-        self._flush_chunk()
+        if self._clock_due() if self._now_fn is not None else self._steps_since_flush >= self._flush_every_steps:
+            self._flush_chunk()
+
+    def _clock_due(self) -> bool:
+        """True (and the interval restarted) when `flush_interval_s` passed since the last flush."""
+        assert self._now_fn is not None
+        now = self._now_fn()
+        if now - self._last_flush_wall < self._flush_interval_s:
+            return False
+        self._last_flush_wall = now
+        return True
 
     # --- the step block ---------------------------------------------------------------------
     def _enqueue(self, kind: block.Kind, args: tuple[Any, ...]) -> None:
@@ -475,24 +484,20 @@ class RunLog:
         self._queue.append((kind, args))
 
     def _block_due(self) -> bool:
-        if self._queued_steps == 0:
-            return False
-        if self._now_fn is None:
-            return self._queued_steps >= self._flush_every_steps
-        return (self._queued_steps >= BLOCK_MAX_STEPS
-                or self._now_fn() - self._block_start_wall >= self._block_interval_s)
+        """Each step with the writer thread (its work then fits in the simulator's wait for the
+        autopilot, so the GIL is free when the reply comes); else every `flush_every_steps` steps."""
+        return self._queued_steps >= (1 if self._thread is not None else self._flush_every_steps)
 
     def _hand_over(self) -> None:
-        """The queued calls to the writer thread (or, without one, written now), then the chunk
-        closed when due."""
+        """The queued calls to the writer thread, with whether to close the chunk after them
+        (the clock is read here, on the caller's thread); without one, written now."""
         calls, self._queue = self._queue, []
         self._queued_steps = 0
-        if self._now_fn is not None:
-            self._block_start_wall = self._now_fn()
         if self._thread is not None:
-            self._thread.put(calls)
+            self._thread.put(calls, self._clock_due())
         else:
-            self._write_block(calls)
+            self._write_calls(calls)
+            self._maybe_flush()
 
     def _drain(self) -> None:
         """Every call so far written (on this thread's return)."""
@@ -500,9 +505,11 @@ class RunLog:
         if self._thread is not None:
             self._thread.drain()
 
-    def _write_block(self, calls: list[QueuedCall]) -> None:
+    def _write_block(self, calls: list[QueuedCall], close_chunk: bool) -> None:
+        """The writer thread's work: the calls, then the chunk closed when the caller said so."""
         self._write_calls(calls)
-        self._maybe_flush()
+        if close_chunk and self._open_chunk_max_ns != 0:
+            self._flush_chunk()
 
     def _write_calls(self, queue: list[QueuedCall]) -> None:
         """Every queued call, in order: the fixed-width topics encoded for the whole block first."""
@@ -510,7 +517,9 @@ class RunLog:
             return
         encoded = self._encode_block(queue)
         put: dict[block.Kind, Callable[..., None]] = {
-            block.Kind.MAVLINK: self._put_mavlink, block.Kind.SENSORS: self._put_sensors,
+            block.Kind.MAVLINK: self._put_mavlink, block.Kind.STATE: self._put_state,
+            block.Kind.FORCES: self._put_forces, block.Kind.ACTUATORS: self._put_actuators,
+            block.Kind.SENSORS: self._put_sensors, block.Kind.STATUS: self._put_status,
             block.Kind.EVENT: self._put_event}
         at = dict.fromkeys(encoded, 0)
         for kind, args in queue:
@@ -529,6 +538,8 @@ class RunLog:
                 rows[kind].append(args)
         enc = self._enc
         out: dict[block.Kind, list[Any]] = {}
+        if len(rows[block.Kind.STATE]) < VECTOR_MIN_ROWS:
+            return out
         if rows[block.Kind.STATE]:
             out[block.Kind.STATE] = block.states(enc.state, rows[block.Kind.STATE])
         if rows[block.Kind.FORCES]:
