@@ -1,6 +1,7 @@
 """Malformed mission, plan, vehicle and parameter files and bad flags through `auv-sitl run`:
-exit 2, exactly one line naming the file (and line / item / key) or the flag, nothing started,
-no log. The table is
+exit 2, exactly one line naming the file (and line / item / key) or the flag, nothing flown
+(the two processes, started before the checks to load their modules, are killed without ever
+being given their arguments), no log. The table is
 `malformed_cases.CASES`, rendered in docs/robustness.md."""
 
 from __future__ import annotations
@@ -9,6 +10,7 @@ import subprocess
 
 import pytest
 
+from auvlink.process import ARGS_ON_STDIN
 from sitl import cli
 
 from .conftest import PY, ENV
@@ -26,8 +28,8 @@ def test_malformed_file_is_one_exact_line_and_nothing_runs(case, tmp_path, capsy
     mission = tmp_path / "good.csv"
     mission.write_text(GOOD_CSV)
     log = tmp_path / "never.mcap"
-    started: list = []
-    monkeypatch.setattr(subprocess, "Popen", lambda *a, **k: started.append(a) or pytest.fail("a process started"))
+    started: list[Unstarted] = []
+    monkeypatch.setattr(subprocess, "Popen", lambda argv, **kw: Unstarted(argv, started))
     argv = ["run", str(mission if case.kind in ("vehicle", "param") else bad), "--log", str(log), "--no-progress"]
     if case.kind == "vehicle":
         argv += ["--vehicle", str(bad)]
@@ -38,7 +40,24 @@ def test_malformed_file_is_one_exact_line_and_nothing_runs(case, tmp_path, capsy
     assert rc == 2
     expected = case.message.replace("{file}", str(bad)).replace("{dir}", str(tmp_path))
     assert len(lines) == 1 and matches(lines[0], expected), lines
-    assert not started and not log.exists() and "Traceback" not in err
+    assert not log.exists() and "Traceback" not in err
+    assert all(p.argv[-1] == ARGS_ON_STDIN and p.killed for p in started)   # only ever waiting for arguments
+
+
+class Unstarted:
+    """Stands in for a child process of the launcher: one started to wait for its arguments
+    (`auvlink.process.ARGS_ON_STDIN`) may only be killed; giving it arguments (its stdin) fails."""
+
+    def __init__(self, argv: list[str], started: list[Unstarted]) -> None:
+        self.argv, self.killed, self.returncode = list(argv), False, None
+        started.append(self)
+
+    def kill(self) -> None:
+        self.killed, self.returncode = True, -9
+
+    def wait(self, timeout: float | None = None) -> int:
+        assert self.killed, "waited for a child that was never stopped"
+        return -9
 
 
 @pytest.mark.udp
