@@ -58,7 +58,7 @@ from sitl.harness.missions import resolve_mission
 from sitl.log import live
 
 # The plant (numpy, numba), the report and the faults are imported where they are used: the
-# simulator starts before they load (`_start_simulator`), so their ≈ 0.4 s overlap its own start-up.
+# children start before they load (`_start_process`), so their ≈ 0.4 s overlap its own start-up.
 if TYPE_CHECKING:
     from sitl.harness.mission_report import MissionReport
     from sitl.plant.params import VehicleParams
@@ -420,7 +420,7 @@ def _fly(o: MissionOptions) -> RunOutcome:
     try:
         plan = _prepare(o)
     except BaseException:
-        _stop_unstarted(sim, ap)
+        _kill(sim, ap)
         raise
     procs = _run_processes(o, plan, sim, ap)
     try:
@@ -522,8 +522,9 @@ def _give_arguments(proc: subprocess.Popen, command: Sequence[str]) -> None:
         pass
 
 
-def _stop_unstarted(*procs: subprocess.Popen) -> None:
-    """Processes still waiting for their arguments have only imported modules (no file, no socket)."""
+def _kill(*procs: subprocess.Popen) -> None:
+    """Kill and reap: for processes still waiting for their arguments (they have only imported
+    modules: no file, no socket), or when the launcher itself fails."""
     for proc in procs:
         proc.kill()
         proc.wait()
@@ -566,8 +567,7 @@ def _run_processes(o: MissionOptions, plan: _Plan, sim: subprocess.Popen, ap: su
                 except subprocess.TimeoutExpired:   # still busy (compiling its kernels on a fresh install)
                     sim.kill()
                     sim.wait()
-                _join(readers)
-                progress.close()
+                _join(readers)                      # the autopilot's last lines say why
                 detail = next((l for l in reversed(ap_lines) if l.strip()), "the autopilot refused its arguments")
                 raise UsageError(detail.strip().removeprefix("autopilot: error: "))
         sim_rc = sim.wait()
@@ -583,6 +583,11 @@ def _run_processes(o: MissionOptions, plan: _Plan, sim: subprocess.Popen, ap: su
         except subprocess.TimeoutExpired:
             sim.kill()
             sim_rc = sim.wait()
+    except BaseException:   # the autopilot refused its arguments (UsageError), or a bug
+        _kill(sim, ap)
+        _join(readers)
+        progress.close()
+        raise
     wall_s = clock.monotonic() - t0
     if ap.returncode is None:
         ap.send_signal(signal.SIGTERM)
