@@ -42,7 +42,9 @@ DEFAULT_FLUSH_EVERY_STEPS = 50
 TRACK_MAX_POSES = 300
 NS_PER_S = 1_000_000_000
 TRAJECTORY_BLOCK_ROWS = 4096   # rows `log_trajectory` encodes at once
-MAX_WAITING_BLOCKS = 64        # blocks (steps) handed to the writer thread and not yet written
+BLOCK_MAX_STEPS = 256          # with the writer thread: steps queued before their block is handed over
+BLOCK_INTERVAL_S = 0.2         # ... or this much wall time: the live view's latency
+MAX_WAITING_BLOCKS = 2         # blocks handed to the writer thread and not yet written
 VECTOR_MIN_ROWS = 16           # fewer rows of a topic in a block: encoded row by row (numpy's set-up costs more)
 _ARMED_FLAG = block.ARMED_FLAG
 N_CONTROLS = block.N_CONTROLS
@@ -318,8 +320,9 @@ class RunLog:
 
     The per-step calls are queued (`sitl.log.block`) and written a block of steps at a time,
     before a step's state: without a clock every `flush_every_steps` steps, on the caller's
-    thread (then the chunk is closed: deterministic chunks); with one, each step, by a writer
-    thread of the log's own (the caller's thread only queues). Numpy arrays passed in are
+    thread (then the chunk is closed: deterministic chunks); with one, every `BLOCK_INTERVAL_S`
+    of wall time or `BLOCK_MAX_STEPS` steps, by a writer thread of the log's own (the caller's
+    thread only queues). Numpy arrays passed in are
     copied; mappings, lists and frames are read when the block is written, so pass ones that are
     not changed afterwards (the runner's are new each step). A value the writer cannot encode
     raises at a later call (the next block or `close`).
@@ -382,6 +385,8 @@ class RunLog:
         self._last_flush_wall = now_fn() if now_fn is not None else 0.0
         self._queue: list[QueuedCall] = []
         self._queued_steps = 0
+        self._block_start_wall = self._last_flush_wall
+        self._block_interval_s = min(BLOCK_INTERVAL_S, self._flush_interval_s / 4)
         self._thread: _BlockThread | None = None
         self._last_second = -1
         self._vehicle = vehicle
@@ -460,8 +465,7 @@ class RunLog:
             self._put_event(t_s, "warning", text)
 
     def _maybe_flush(self) -> None:
-        """Close the chunk when due: `flush_interval_s` of wall time since the last flush, or
-        `flush_every_steps` steps without a clock."""
+        """Close the chunk when due (`_clock_due`), or every `flush_every_steps` steps without a clock."""
         # Never close a chunk holding only log_time 0: its start/end 0 could read as "empty".
         if self._open_chunk_max_ns == 0:
             return
@@ -469,10 +473,12 @@ class RunLog:
             self._flush_chunk()
 
     def _clock_due(self) -> bool:
-        """True (and the interval restarted) when `flush_interval_s` passed since the last flush."""
+        """True (and the interval restarted) when `flush_interval_s` less one block interval has
+        passed since the last flush: a record waits at most a block interval in the queue, then
+        at most the rest in the open chunk."""
         assert self._now_fn is not None
         now = self._now_fn()
-        if now - self._last_flush_wall < self._flush_interval_s:
+        if now - self._last_flush_wall < self._flush_interval_s - self._block_interval_s:
             return False
         self._last_flush_wall = now
         return True
@@ -484,9 +490,15 @@ class RunLog:
         self._queue.append((kind, args))
 
     def _block_due(self) -> bool:
-        """Each step with the writer thread (its work then fits in the simulator's wait for the
-        autopilot, so the GIL is free when the reply comes); else every `flush_every_steps` steps."""
-        return self._queued_steps >= (1 if self._thread is not None else self._flush_every_steps)
+        """With the writer thread every `BLOCK_INTERVAL_S` of wall time or `BLOCK_MAX_STEPS`
+        steps (fewer hand-overs: one a step measured 20-40 % more CPU, thread wake-ups); without
+        it every `flush_every_steps` steps."""
+        if self._queued_steps == 0:
+            return False
+        if self._now_fn is None or self._thread is None:
+            return self._queued_steps >= self._flush_every_steps
+        return (self._queued_steps >= BLOCK_MAX_STEPS
+                or self._now_fn() - self._block_start_wall >= self._block_interval_s)
 
     def _hand_over(self) -> None:
         """The queued calls to the writer thread, with whether to close the chunk after them
@@ -494,6 +506,8 @@ class RunLog:
         calls, self._queue = self._queue, []
         self._queued_steps = 0
         if self._thread is not None:
+            assert self._now_fn is not None
+            self._block_start_wall = self._now_fn()
             self._thread.put(calls, self._clock_due())
         else:
             self._write_calls(calls)
