@@ -70,7 +70,7 @@ def _clear_kernel_cache(tree: Path) -> None:
     for cache in (tree / "sitl" / "plant" / "__pycache__",):
         if cache.is_dir():
             for f in cache.iterdir():
-                if f.suffix in (".nbi", ".nbc"):
+                if f.suffix in (".nbi", ".nbc") or f.name.startswith("stored."):   # and sitl/plant/stored.py's
                     f.unlink()
     user_cache = Path(os.environ.get("NUMBA_CACHE_DIR", "")) if os.environ.get("NUMBA_CACHE_DIR") else None
     if user_cache and user_cache.is_dir():

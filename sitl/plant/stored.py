@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import scipy   # the package alone (its version; the submodules are imported on use): ≈ 1 ms
 
-PLANT_CACHE = Path(__file__).parent / "__pycache__" / "stored"
+PLANT_CACHE = Path(__file__).parent / "__pycache__"   # beside numba's kernels (files "stored.NAME-KEY.npy")
 
 
 def user_cache_dir() -> Path:
@@ -80,7 +80,7 @@ def stored(name: str, inputs: Sequence[np.ndarray | float | str], compute: Calla
     """``compute()`` (a float64 array), read from the first directory that holds it under its
     `content_key`, else computed and stored in the first one that can be written."""
     places = list(directories) if directories is not None else [PLANT_CACHE, user_cache_dir()]
-    file_name = f"{name}-{content_key(name, inputs, code)}.npy"
+    file_name = f"stored.{name}-{content_key(name, inputs, code)}.npy"
     for d in places:
         value = _read(d / file_name)
         if value is not None:
