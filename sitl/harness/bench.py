@@ -193,14 +193,15 @@ def run(args: argparse.Namespace) -> int:
     params = load_vehicle(args.vehicle)
     env = Environment()
     with tempfile.TemporaryDirectory(prefix="auv_sitl_bench_") as d:
-        rate, _, cpu = lockstep_rate(params, env, args.steps, Path(d) / "lockstep.mcap")
+        lockstep = lockstep_rate(params, env, args.steps, Path(d) / "lockstep.mcap")
         inproc = in_process_us(params, env, args.steps, Path(d) / "inproc.mcap")
         w = bench_write(Path(d) / "write.mcap", args.steps)
         raw, dec, n = bench_read(Path(d) / "write.mcap")
         batch = trajectory_log_us(Path(d) / "trajectory.mcap")
     print(f"lockstep loop (simulator + a minimal responder process over loopback UDP, full logging):")
-    print(f"  {rate:10.0f} steps/s   ×{rate * args.dt:.0f} real time   simulator CPU {cpu:.0f} µs/step"
-          f"   (in-process, no sockets: {inproc:.0f} µs/step)")
+    print(f"  {lockstep.steps_per_s:10.0f} steps/s   ×{lockstep.steps_per_s * args.dt:.0f} real time   "
+          f"simulator CPU {lockstep.cpu_us:.0f} µs/step   (in-process, no sockets: {inproc:.0f} µs/step); "
+          f"{lockstep.resends} resends (a stall of ≥ 2 ms)")
     for work in (0.0, 150.0):
         wall, beyond = handoff_us(work)
         print(f"  the floor: UDP round trip between two processes doing {work:.0f} µs of CPU work each: "

@@ -17,7 +17,7 @@ import struct
 import tempfile
 import time
 from pathlib import Path
-from typing import Callable
+from typing import Callable, NamedTuple
 
 import numpy as np
 
@@ -81,10 +81,19 @@ def responder(address: tuple[str, int], ready: "mp.synchronize.Event", fast: boo
     sock.close()
 
 
+class LockstepFigures(NamedTuple):
+    """One lockstep run against the responder process."""
+
+    steps_per_s: float
+    wall_us: float      # wall µs per step
+    cpu_us: float       # the simulator's CPU µs per step (this process only: other load hardly moves it)
+    resends: int        # steps sent again after the adaptive timeout (scheduling stalls of ≥ 2 ms)
+
+
 def lockstep_rate(params, env: Environment, steps: int, log_path: Path | None,
-                  fast_responder: bool = True) -> tuple[float, float, float]:
-    """(steps/s, wall µs/step, simulator CPU µs/step) of a full lockstep run against the responder
-    process. The CPU figure (this process only) does not depend on what else the machine runs."""
+                  fast_responder: bool = True) -> LockstepFigures:
+    """A full lockstep run against the responder process. The runner's per-event warnings
+    (resends, stale replies) are counted, not printed: the figures say how many."""
     transport = UdpTransport("127.0.0.1", 0)
     config = RunConfig(dt_s=0.1, duration_s=steps * 0.1, connect_timeout_s=10.0)
     sp = SensorParams()
@@ -96,14 +105,18 @@ def lockstep_rate(params, env: Environment, steps: int, log_path: Path | None,
     proc.start()
     ready.wait(10.0)
     t0, c0 = clock.monotonic(), time.process_time()
-    result = SitlRunner(params, env, sp, config, transport, log, x0=x0).run()
+    result = SitlRunner(params, env, sp, config, transport, log, x0=x0, warn=_ignore).run()
     wall, cpu = clock.monotonic() - t0, time.process_time() - c0
     proc.join(5.0)
     transport.close()
     if result.steps != steps:
         print(f"warning: run stopped early: {result.status.value}: {result.reason}", file=sys.stderr)
     n = max(1, result.steps)
-    return result.steps / wall, wall / n * 1e6, cpu / n * 1e6
+    return LockstepFigures(result.steps / wall, wall / n * 1e6, cpu / n * 1e6, result.stats.resends)
+
+
+def _ignore(message: str) -> None:
+    """A runner warning in a benchmark: counted in `LinkStats`, not printed."""
 
 
 def _busy(cpu_s: float) -> None:
@@ -207,7 +220,7 @@ def in_process_split_us(params, env: Environment, steps: int, log_path: Path | N
     c0 = time.process_time()
     # SitlRunner's `transport` is annotated as the concrete UdpTransport (sitl/sim/runner.py);
     # LoopTransport has its interface. warn_unused_ignores flags this once runner.py takes a Protocol.
-    result = SitlRunner(params, env, sp, config, transport, log, x0=x0).run()  # type: ignore[arg-type]
+    result = SitlRunner(params, env, sp, config, transport, log, x0=x0, warn=_ignore).run()  # type: ignore[arg-type]
     n = max(1, result.steps)
     return (time.process_time() - c0) / n * 1e6, transport.responder_cpu_s / n * 1e6
 
@@ -292,14 +305,14 @@ def main(argv: list[str] | None = None) -> int:
     costs = component_costs(params, env, args.calls)
     with tempfile.TemporaryDirectory() as tmp:
         fast = not args.pymavlink_responder
-        rate_log, us_log, cpu_log = lockstep_rate(params, env, args.steps, Path(tmp) / "bench.mcap", fast)
+        logged = lockstep_rate(params, env, args.steps, Path(tmp) / "bench.mcap", fast)
         size = (Path(tmp) / "bench.mcap").stat().st_size
-    rate_nolog, us_nolog, cpu_nolog = lockstep_rate(params, env, args.steps, None, fast)
-    print(f"lockstep, full MCAP logging : {rate_log:8.0f} steps/s  ({us_log:7.1f} µs/step wall, "
-          f"×{rate_log * 0.1:.0f} real time at dt 0.1 s; simulator CPU {cpu_log:.1f} µs/step; "
-          f"log {size / args.steps:.0f} B/step)")
-    print(f"lockstep, no logging        : {rate_nolog:8.0f} steps/s  ({us_nolog:7.1f} µs/step wall; "
-          f"simulator CPU {cpu_nolog:.1f} µs/step)")
+    bare = lockstep_rate(params, env, args.steps, None, fast)
+    print(f"lockstep, full MCAP logging : {logged.steps_per_s:8.0f} steps/s  ({logged.wall_us:7.1f} µs/step wall, "
+          f"×{logged.steps_per_s * 0.1:.0f} real time at dt 0.1 s; simulator CPU {logged.cpu_us:.1f} µs/step; "
+          f"log {size / args.steps:.0f} B/step; {logged.resends} resends)")
+    print(f"lockstep, no logging        : {bare.steps_per_s:8.0f} steps/s  ({bare.wall_us:7.1f} µs/step wall; "
+          f"simulator CPU {bare.cpu_us:.1f} µs/step; {bare.resends} resends)")
     with tempfile.TemporaryDirectory() as tmp:
         inproc_log, answer_log = in_process_split_us(params, env, args.steps, Path(tmp) / "inproc.mcap")
     inproc_nolog, answer_nolog = in_process_split_us(params, env, args.steps, None)
