@@ -156,7 +156,8 @@ class RunOutcome:
             from sitl.harness.mission_report import format_report
 
             lines.append(format_report(self.report))
-        lines.append(f"log:     {self.log_path}")
+        lines.append(f"log:     {self.log_path}" if self.log_path.exists()
+                     else f"log:     none ({self.log_path} was not written: the run stopped before the simulator opened it)")
         verdict = {0: "PASSED", EXIT_CHECK_FAILED: "FAILED (a check failed)", EXIT_INTERRUPTED: "INTERRUPTED",
                    EXIT_NOT_AS_PLANNED: "NOT PASSED (the mission was replaced or restarted mid-run)",
                    128 + signal.SIGKILL: "FAILED (the simulator was killed)"}

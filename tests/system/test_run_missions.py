@@ -71,6 +71,31 @@ def test_ctrl_c_stops_both_processes_and_leaves_a_readable_log(tmp_path):
     assert _with_env("RUN_MISSIONS_TEST", marker) == []
 
 
+def test_ctrl_c_during_start_up_stops_both_processes_and_names_no_unwritten_log(tmp_path):
+    log = tmp_path / "early.mcap"
+    marker = f"{os.getpid()}-{tmp_path.name}"
+    p = subprocess.Popen([sys.executable, "-m", "sitl.cli", "run", str(MISSIONS / "short_dive.csv"), "--log", str(log),
+                          "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True, env={**os.environ, "RUN_MISSIONS_TEST": marker})
+    deadline = clock.Deadline(60.0)
+    while len(_with_env("RUN_MISSIONS_TEST", marker)) < 3:      # the launcher and both children are up
+        assert not deadline.expired(), "the children were never started"
+        assert p.poll() is None, p.communicate()
+        clock.sleep(0.01)
+    os.killpg(p.pid, signal.SIGINT)
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 130, (out, err)
+    assert "Traceback" not in err
+    if log.exists():                                             # the simulator had opened it: closed properly
+        assert summarize(log).finished
+        assert f"log:     {log}" in out
+    elif out:                                                    # a summary: it names no log that is not there
+        assert f"log:     none ({log} was not written" in out
+    else:                                                        # stopped before the flight: one line
+        assert err.strip().splitlines() == ["auv-sitl: interrupted"], err
+    assert _with_env("RUN_MISSIONS_TEST", marker) == []
+
+
 def _with_env(name: str, value: str) -> list[int]:
     """The pids of the live processes whose environment has ``name=value`` (from /proc)."""
     want = f"{name}={value}".encode()
