@@ -192,10 +192,11 @@ def free_udp_port(host: str = "127.0.0.1") -> int:
 LOITER_COMMANDS = (17, 18, 19)
 
 
-def load_mission(path: str, max_rpm: float, fin_max_deg: float
+def load_mission(path: str, max_rpm: float, fin_max_deg: float, duration_s: float | None = None
                  ) -> tuple[str, float | None, dict[str, float], dict[str, float]]:
-    """(kind, duration_s, checks, start keys) of a mission file (its checks known by name); raises a
-    one-line SitlError or AutopilotError."""
+    """(kind, duration_s, checks, start keys) of a mission file (its checks known by name), with
+    ``duration_s`` (``--duration``) checked as the autopilot checks it; raises a one-line SitlError
+    or AutopilotError."""
     p = Path(path)
     if not p.is_file():
         shipped = " (nor a shipped mission: auv-sitl missions lists them)" if len(p.parts) == 1 else ""
@@ -205,9 +206,11 @@ def load_mission(path: str, max_rpm: float, fin_max_deg: float
 
         load_plan(p)
         return "plan", None, {}, {}
-    from autopilot.mission.events import load_event_file
+    from autopilot.mission.events import load_event_file, with_duration
 
     m = load_event_file(p, max_rpm=max_rpm, fin_max_deg=fin_max_deg)
+    if duration_s is not None:
+        with_duration(m, duration_s)   # a --duration before the last event: refused before anything starts
     preflight.check_file_checks(path, m.checks, m.check_lines)
     return m.kind, m.duration_s, dict(m.checks), dict(m.start)
 
@@ -461,7 +464,8 @@ def _prepare(o: MissionOptions) -> _Plan:
     sensor_params_from_mapping(params.sensors, source=str(params.source))  # the simulator's check, before it starts
     fin_max_deg = math.degrees(min(f.max_deflection_rad for f in params.fins))
     mission = resolve_mission(o.mission)
-    kind, file_duration, file_checks, file_start = load_mission(str(mission), params.propeller.max_rpm, fin_max_deg)
+    kind, file_duration, file_checks, file_start = load_mission(str(mission), params.propeller.max_rpm, fin_max_deg,
+                                                                  o.duration_s)
     checks = merge_checks(file_checks, o.checks)
     param_files = o.own_param_files()
     from autopilot.params import DEFAULT_SPECS, ParameterStore, load_param_file

@@ -129,6 +129,9 @@ CASES: list[Case] = [
     Case("plan_param_text", "plan", _plan([_wp(params=[0, 0, 0, 0, 47.6, "east", -5])]),
          E + "{file}: mission.items[0].params[5]: expected a number, got 'east'", "a word in params"),
     # --- flags and parameter files: checked before anything starts ---
+    Case("flag_duration_before_last_event", "mission", "t,rpm,heading_deg,depth_m\n0,880,90,5\n30,880,0,5\n",
+         E + "{file}: --duration 10 must be >= the last event t=30", "`--duration` ending before the last event",
+         ("--duration", "10")),
     Case("flag_start_above_water", "mission", GOOD_CSV,
          E + "--start-ned 0,0,-5: the start is 5 m above the water (down, the third value, must be >= 0)",
          "a start 5 m above the water", ("--start-ned", "0,0,-5")),
