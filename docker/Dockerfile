@@ -19,6 +19,16 @@ RUN pip install --no-cache-dir --no-deps . \
     && mkdir -p /logs && chown auv:auv /logs
 
 USER auv
+# numba compiles the physics kernels at their first call and keeps them in a cache; site-packages
+# is not the auv user's to write, so without a cache made here every new container would compile
+# them again (12-18 s of CPU before the first step). Made once, at build time, in the image: a
+# closed-loop mission (the simulator's kernels; a smoke test of the image too) and an open loop
+# (the trajectory kernel). The stored fin-table and waterline results land in ~/.cache/auv-sitl.
+ENV NUMBA_CACHE_DIR=/home/auv/.cache/numba
+RUN cd /tmp \
+    && auv-sitl run quick_dive_turn --gcs none --no-progress --log /tmp/warm.mcap > /dev/null \
+    && auv-sitl openloop fig8_openloop_500s --duration 10 --out /tmp/warm.csv > /dev/null \
+    && rm -f /tmp/warm.*
 # the simulator's HIL port and the autopilot's ground-control port
 EXPOSE 4560/udp 14551/udp
 CMD ["auv-sitl", "--help"]
