@@ -15,6 +15,10 @@ Altitude is not converted here: the water surface is altitude 0 (DESIGN.md §2).
 from __future__ import annotations
 
 import math
+from typing import TYPE_CHECKING, TypeVar
+
+if TYPE_CHECKING:
+    import numpy as np
 
 WGS84_A_M = 6_378_137.0              # semi-major axis
 WGS84_E2 = 6.694_379_990_14e-3       # first eccentricity squared
@@ -27,8 +31,14 @@ def radii_m(lat_deg: float) -> tuple[float, float]:
     return n * (1.0 - WGS84_E2) / (1.0 - WGS84_E2 * s2), n
 
 
-def wrap_lon_deg(lon_deg: float) -> float:
-    """A longitude in −180..180 (180 itself stays 180 only when given as −180's twin)."""
+_DEG_PER_RAD = 180.0 / math.pi     # math.degrees(v) is exactly v * (180 / π)
+
+Degrees = TypeVar("Degrees", float, "np.ndarray")
+
+
+def wrap_lon_deg(lon_deg: Degrees) -> Degrees:
+    """A longitude in −180..180 (180 itself stays 180 only when given as −180's twin); elementwise
+    for an array (numpy's float `%` is Python's)."""
     return (lon_deg + 180.0) % 360.0 - 180.0
 
 
@@ -41,10 +51,11 @@ def latlon_to_ne(lat_deg: float, lon_deg: float, origin_lat_deg: float,
             math.radians(d_lon_deg) * r_n * math.cos(math.radians(origin_lat_deg)))
 
 
-def ne_to_latlon(north_m: float, east_m: float, origin_lat_deg: float,
-                 origin_lon_deg: float) -> tuple[float, float]:
-    """(lat_deg, lon_deg) of a point north_m, east_m from the origin; inverse of latlon_to_ne."""
+def ne_to_latlon(north_m: Degrees, east_m: Degrees, origin_lat_deg: float,
+                 origin_lon_deg: float) -> tuple[Degrees, Degrees]:
+    """(lat_deg, lon_deg) of a point north_m, east_m from the origin; inverse of latlon_to_ne.
+    Arrays of points give arrays, each element the bits of its own call."""
     r_m, r_n = radii_m(origin_lat_deg)
-    lat_deg = origin_lat_deg + math.degrees(north_m / r_m)
-    lon_deg = origin_lon_deg + math.degrees(east_m / (r_n * math.cos(math.radians(origin_lat_deg))))
+    lat_deg = origin_lat_deg + north_m / r_m * _DEG_PER_RAD
+    lon_deg = origin_lon_deg + east_m / (r_n * math.cos(math.radians(origin_lat_deg))) * _DEG_PER_RAD
     return lat_deg, wrap_lon_deg(lon_deg)

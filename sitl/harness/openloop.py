@@ -42,7 +42,7 @@ class OpenLoopResult:
 
     @cached_property
     def euler_deg(self) -> np.ndarray:
-        e = self.euler_rad if self.euler_rad is not None else np.array([state.euler_rad(xi) for xi in self.x])
+        e = self.euler_rad if self.euler_rad is not None else state.euler_rad(self.x)
         return np.degrees(e)
 
     @property
@@ -71,7 +71,7 @@ def integrate(schedule: OpenLoopSchedule, params: VehicleParams, env: Environmen
     traj = dynamics.trajectory(x0, commanded, dt_s, params, env)
     records = len(traj.x)
     t_s = np.arange(records) * dt_s
-    euler_rad = np.array([state.euler_rad(xi) for xi in traj.x]).reshape(records, 3)
+    euler_rad = state.euler_rad(traj.x)
     status = f"non-finite state at t = {t_s[-1] + dt_s:.1f} s" if traj.diverged else "completed"
     return OpenLoopResult(t_s, traj.x, traj.u_applied, status, euler_rad), traj, commanded
 
@@ -90,10 +90,9 @@ def _log_records(log: RunLog, traj: dynamics.Trajectory, commanded: np.ndarray, 
                  euler_rad: np.ndarray, env: Environment) -> None:
     """Each record's /sim/state (with /tf and the track), /sim/forces and /sim/actuators, in one
     batch (`RunLog.log_trajectory`)."""
-    lat_lon = np.array([env.ned_to_geodetic(x[state.POS])[:2] for x in traj.x]).reshape(-1, 2)
-    vel_ned = np.array([state.vel_ned(x) for x in traj.x]).reshape(-1, 3)
-    log.log_trajectory(t_s, traj.x, traj.x_dot[:, 7:13], euler_rad, traj.x[:, 2], lat_lon[:, 0], lat_lon[:, 1],
-                       vel_ned, traj.tau, commanded[:len(t_s)], traj.u_applied)
+    lat, lon, _alt = env.ned_to_geodetic(traj.x[:, state.POS], rows=True)
+    log.log_trajectory(t_s, traj.x, traj.x_dot[:, 7:13], euler_rad, traj.x[:, 2], lat, lon,
+                       state.vel_ned(traj.x), traj.tau, commanded[:len(t_s)], traj.u_applied)
 
 
 def trajectory_stats(res: OpenLoopResult) -> dict[str, float]:

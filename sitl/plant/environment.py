@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, fields
-from typing import Any
+from typing import Any, Literal, overload
 
 import numpy as np
 
@@ -129,10 +129,20 @@ class Environment:
                                     "(--current-ned, --current-profile)")
 
     # -- geodesy (flat earth about the origin; adequate over tens of km) -----------------------
-    def ned_to_geodetic(self, pos_ned_m: Sequence[float] | np.ndarray) -> tuple[float, float, float]:
+    @overload
+    def ned_to_geodetic(self, pos_ned_m: Sequence[float] | np.ndarray) -> tuple[float, float, float]: ...
+    @overload
+    def ned_to_geodetic(self, pos_ned_m: np.ndarray, rows: Literal[True]) -> tuple[np.ndarray, np.ndarray, np.ndarray]: ...
+
+    def ned_to_geodetic(self, pos_ned_m: Sequence[float] | np.ndarray, rows: bool = False) -> tuple[Any, Any, Any]:
         """(lat_deg, lon_deg, alt_m MSL) of an NED position: the contract's flat-earth formula
-        (`auvlink.geodesy`, WGS84 radii at the origin); alt = origin_alt − down."""
-        n, e, d = float(pos_ned_m[0]), float(pos_ned_m[1]), float(pos_ned_m[2])
+        (`auvlink.geodesy`, WGS84 radii at the origin); alt = origin_alt − down. With ``rows``,
+        positions (..., 3) (or more columns, e.g. states) give three arrays (...)."""
+        if rows:
+            p = np.asarray(pos_ned_m, dtype=float)
+            n, e, d = p[..., 0], p[..., 1], p[..., 2]
+        else:
+            n, e, d = float(pos_ned_m[0]), float(pos_ned_m[1]), float(pos_ned_m[2])
         lat, lon = ne_to_latlon(n, e, self.origin_lat_deg, self.origin_lon_deg)
         return lat, lon, self.origin_alt_m - d
 

@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+from numba import njit
 
 from sitl.plant.model import R_nb_of, q_dot_of, skew
 
@@ -47,19 +48,54 @@ def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.nda
 
 
 def rotation_from_quat(q: np.ndarray) -> np.ndarray:
-    """R_nb from a quaternion q_nb (w, x, y, z); q need not be exactly unit (it is normalised)."""
-    return R_nb_of(np.asarray(q, dtype=float))
+    """R_nb from a quaternion q_nb (w, x, y, z); q need not be exactly unit (it is normalised).
+    Quaternions (..., 4) give (..., 3, 3), each the one kernel's (`R_nb_of`)."""
+    q = np.asarray(q, dtype=float)
+    if q.ndim == 1:
+        return R_nb_of(q)
+    return _R_nb_rows(np.ascontiguousarray(q.reshape(-1, 4))).reshape(*q.shape[:-1], 3, 3)
+
+
+@njit(cache=True)
+def _R_nb_rows(q: np.ndarray) -> np.ndarray:
+    """`R_nb_of` of each row of q (n, 4): (n, 3, 3)."""
+    out = np.empty((q.shape[0], 3, 3))
+    for i in range(q.shape[0]):
+        out[i] = R_nb_of(q[i])
+    return out
 
 
 def euler_from_quat(q: np.ndarray) -> np.ndarray:
-    """(roll, pitch, yaw) in rad from q_nb; yaw in (−π, π], pitch clipped to [−π/2, π/2]."""
-    w, x, y, z = np.asarray(q, dtype=float).tolist()
+    """(roll, pitch, yaw) in rad from q_nb; yaw in (−π, π], pitch clipped to [−π/2, π/2].
+    Quaternions (..., 4) give (..., 3): the same arithmetic, and libm's atan2 and asin through
+    `math` for every element, so each row has the bits of its own call on any CPU (numpy's
+    SIMD transcendentals need not)."""
+    q = np.asarray(q, dtype=float)
+    if q.ndim == 1:
+        w, x, y, z = q.tolist()
+        atan2, asin, low, high = math.atan2, math.asin, max, min
+    else:
+        w, x, y, z = np.moveaxis(q, -1, 0)
+        atan2, asin, low, high = _atan2_rows, _asin_rows, np.fmax, np.fmin   # fmin/fmax: NaN as min/max
     n = w * w + x * x + y * y + z * z
-    roll = math.atan2(2.0 * (w * x + y * z), n - 2.0 * (x * x + y * y))
-    sinp = max(-1.0, min(1.0, 2.0 * (w * y - z * x) / n))
-    pitch = math.asin(sinp)
-    yaw = math.atan2(2.0 * (w * z + x * y), n - 2.0 * (y * y + z * z))
-    return np.array([roll, pitch, yaw])
+    roll = atan2(2.0 * (w * x + y * z), n - 2.0 * (x * x + y * y))
+    pitch = asin(low(-1.0, high(1.0, 2.0 * (w * y - z * x) / n)))
+    yaw = atan2(2.0 * (w * z + x * y), n - 2.0 * (y * y + z * z))
+    if q.ndim == 1:
+        return np.array([roll, pitch, yaw])
+    return np.stack([roll, pitch, yaw], axis=-1)
+
+
+_ATAN2 = np.frompyfunc(math.atan2, 2, 1)
+_ASIN = np.frompyfunc(math.asin, 1, 1)
+
+
+def _atan2_rows(y: np.ndarray, x: np.ndarray) -> np.ndarray:
+    return np.asarray(_ATAN2(y, x), dtype=float)
+
+
+def _asin_rows(v: np.ndarray) -> np.ndarray:
+    return np.asarray(_ASIN(v), dtype=float)
 
 
 def quat_derivative(q: np.ndarray, omega_body: np.ndarray) -> np.ndarray:

@@ -45,8 +45,8 @@ def make_state(
 
 
 def euler_rad(x: np.ndarray) -> np.ndarray:
-    """(roll, pitch, yaw) in rad, ZYX."""
-    return frames.euler_from_quat(x[QUAT])
+    """(roll, pitch, yaw) in rad, ZYX; states (..., 13) give (..., 3)."""
+    return frames.euler_from_quat(x[..., QUAT])
 
 
 def depth_m(x: np.ndarray) -> float:
@@ -55,10 +55,10 @@ def depth_m(x: np.ndarray) -> float:
 
 
 def R_nb(x: np.ndarray) -> np.ndarray:
-    """Rotation body FRD → earth NED."""
-    return frames.rotation_from_quat(x[QUAT])
+    """Rotation body FRD → earth NED; states (..., 13) give (..., 3, 3)."""
+    return frames.rotation_from_quat(x[..., QUAT])
 
 
 def vel_ned(x: np.ndarray) -> np.ndarray:
-    """Velocity of the body origin over ground in NED, m/s."""
-    return R_nb(x) @ x[VEL]
+    """Velocity of the body origin over ground in NED, m/s; states (..., 13) give (..., 3)."""
+    return np.matmul(R_nb(x), x[..., VEL, None])[..., 0]
