@@ -653,10 +653,13 @@ class RunLog:
 
     def _log_viz(self, ns: int, xs: list[float], yaw: float, depth_lat_lon: list[float]) -> None:
         self._write("/tf", ns, self._tf.encode(ns, xs))
-        second = ns // NS_PER_S
-        if second == self._last_second:
-            return
-        self._last_second = second
+        if ns // NS_PER_S != self._last_second:
+            self._log_second(ns, xs, yaw, depth_lat_lon)
+
+    def _log_second(self, ns: int, xs: list[float], yaw: float, depth_lat_lon: list[float]) -> None:
+        """The first state of a new simulated second: /viz/track, the bodies every
+        `viz.TRACK_HISTORY_EVERY_S`, /location."""
+        second = self._last_second = ns // NS_PER_S
         stamp = viz.timestamp(ns)
         self._write("/viz/track", ns, self._track.add(second, ns, xs))
         if second and second % viz.TRACK_HISTORY_EVERY_S == 0:
@@ -749,6 +752,14 @@ class RunLog:
         act_data = self._enc.actuators_no_controls.encode_rows([steps, t, zeros, zeros, zeros, zeros, *act.T])
         xs, euler, dll, times = (np.asarray(x, dtype=float).tolist(), np.asarray(euler_rad, dtype=float).tolist(),
                                  depth_lat_lon.tolist(), t.tolist())
+        stamps = np.rint(t * 1e9).astype(np.int64).tolist()     # sim_time_ns of each: round() is rint
+        if self._closed:
+            raise RuntimeError(f"{self.path}: log already closed")
+        # `_state_record`, `_log_viz` and `_write` of the three per-record topics, inlined: their
+        # Python calls were most of the per-record cost (each message still one `Channel.log`).
+        channels, counts, tf, add_state = self._channels, self._counts, self._tf.encode, self._columns.add_state
+        log_state, log_tf = channels["/sim/state"], channels["/tf"]
+        log_forces, log_act = channels["/sim/forces"], channels["/sim/actuators"]
         for i, k in enumerate(range(first_step, first_step + n)):
             self._maybe_flush()
             self._last_step = k
@@ -758,10 +769,21 @@ class RunLog:
                 self._put_forces(k, times[i], dict(zip(S.FORCE_GROUPS, wrenches[i].reshape(-1, 6))))
                 self._put_actuators(k, times[i], None, 0, 0, commanded[i], applied[i])
                 continue
-            self._state_record(k, times[i], state_data[i], xs[i], euler[i], dll[i])
-            ns = sim_time_ns(times[i])
-            self._write("/sim/forces", ns, forces_data[i])
-            self._write("/sim/actuators", ns, act_data[i])
+            ns, xs_i, euler_i, dll_i = stamps[i], xs[i], euler[i], dll[i]
+            if ns > self._open_chunk_max_ns:
+                self._open_chunk_max_ns = ns
+            log_state(state_data[i], log_time=ns)
+            counts["/sim/state"] += 1
+            add_state(k, times[i], dll_i[0], *euler_i)
+            log_tf(tf(ns, xs_i), log_time=ns)
+            counts["/tf"] += 1
+            if ns // NS_PER_S != self._last_second:
+                self._log_second(ns, xs_i, euler_i[2], dll_i)
+            self._steps_since_flush += 1
+            log_forces(forces_data[i], log_time=ns)
+            counts["/sim/forces"] += 1
+            log_act(act_data[i], log_time=ns)
+            counts["/sim/actuators"] += 1
 
     def log_sensors(self, step: int, t_s: float, sensors: Mapping[str, Any] | block.ToLog) -> None:
         """Values sent at step k, one entry per sensor (`SensorFrame.to_log()`'s fields; numpy

@@ -138,6 +138,9 @@ class Environment:
         """(lat_deg, lon_deg, alt_m MSL) of an NED position: the contract's flat-earth formula
         (`auvlink.geodesy`, WGS84 radii at the origin); alt = origin_alt − down. With ``rows``,
         positions (..., 3) (or more columns, e.g. states) give three arrays (...)."""
+        n: Any
+        e: Any
+        d: Any
         if rows:
             p = np.asarray(pos_ned_m, dtype=float)
             n, e, d = p[..., 0], p[..., 1], p[..., 2]

@@ -11,9 +11,9 @@ R_nb = Rz(ψ)·Ry(θ)·Rx(φ) and its transpose, checked against scipy in the te
 from __future__ import annotations
 
 import math
+from typing import Any, cast
 
 import numpy as np
-from numba import njit
 
 from sitl.plant.model import R_nb_of, q_dot_of, skew
 
@@ -49,20 +49,16 @@ def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.nda
 
 def rotation_from_quat(q: np.ndarray) -> np.ndarray:
     """R_nb from a quaternion q_nb (w, x, y, z); q need not be exactly unit (it is normalised).
-    Quaternions (..., 4) give (..., 3, 3), each the one kernel's (`R_nb_of`)."""
+    Quaternions (..., 4) give (..., 3, 3), each the one kernel's (`R_nb_of`), called per row:
+    the kernels live in `sitl.plant.model` alone."""
     q = np.asarray(q, dtype=float)
     if q.ndim == 1:
         return R_nb_of(q)
-    return _R_nb_rows(np.ascontiguousarray(q.reshape(-1, 4))).reshape(*q.shape[:-1], 3, 3)
+    rows = np.ascontiguousarray(q.reshape(-1, 4))
+    return np.array([R_nb_of(qi) for qi in rows]).reshape(*q.shape[:-1], 3, 3)
 
 
-@njit(cache=True)
-def _R_nb_rows(q: np.ndarray) -> np.ndarray:
-    """`R_nb_of` of each row of q (n, 4): (n, 3, 3)."""
-    out = np.empty((q.shape[0], 3, 3))
-    for i in range(q.shape[0]):
-        out[i] = R_nb_of(q[i])
-    return out
+_Four = tuple[Any, Any, Any, Any]
 
 
 def euler_from_quat(q: np.ndarray) -> np.ndarray:
@@ -73,10 +69,10 @@ def euler_from_quat(q: np.ndarray) -> np.ndarray:
     q = np.asarray(q, dtype=float)
     if q.ndim == 1:
         w, x, y, z = q.tolist()
-        atan2, asin, low, high = math.atan2, math.asin, max, min
+        atan2, asin, low, high = cast(_Four, (math.atan2, math.asin, max, min))
     else:
         w, x, y, z = np.moveaxis(q, -1, 0)
-        atan2, asin, low, high = _atan2_rows, _asin_rows, np.fmax, np.fmin   # fmin/fmax: NaN as min/max
+        atan2, asin, low, high = cast(_Four, (_atan2_rows, _asin_rows, np.fmax, np.fmin))   # NaN as min, max
     n = w * w + x * x + y * y + z * z
     roll = atan2(2.0 * (w * x + y * z), n - 2.0 * (x * x + y * y))
     pitch = asin(low(-1.0, high(1.0, 2.0 * (w * y - z * x) / n)))

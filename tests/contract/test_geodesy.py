@@ -68,3 +68,15 @@ def test_longitudes_wrap_and_offsets_cross_the_antimeridian_the_short_way():
     lat, lon = ne_to_latlon(0.0, 2_000.0, 0.0, 179.99)
     assert -180.0 <= lon < -179.97
     assert latlon_to_ne(0.0, -179.9999, 0.0, 179.9999)[1] == pytest.approx(22.26, rel=1e-2)
+
+
+def test_arrays_of_offsets_give_each_ones_own_latlon_bit_for_bit():
+    import numpy as np
+
+    north = np.array([0.0, -0.0, 1.5, -1.0e4, 2.0e5, 123.456])
+    east = np.array([0.0, -0.0, -2.25, 3.0e4, -4.0e7, 1.0e7])    # the last two wrap
+    for lat0, lon0 in ((47.6, -122.3), (-33.9, 179.99), (0.0, -180.0)):
+        lat, lon = ne_to_latlon(north, east, lat0, lon0)
+        one = [ne_to_latlon(n, e, lat0, lon0) for n, e in zip(north.tolist(), east.tolist())]
+        assert lat.tolist() == [p[0] for p in one] and lon.tolist() == [p[1] for p in one]
+        assert [math.copysign(1, v) for v in lon] == [math.copysign(1, p[1]) for p in one]

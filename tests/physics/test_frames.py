@@ -73,3 +73,43 @@ def test_wrap_pi():
     assert frames.wrap_pi(3 * math.pi / 2) == pytest.approx(-math.pi / 2)
     assert frames.wrap_pi(-math.pi) == pytest.approx(math.pi)
     assert frames.wrap_pi(0.1) == pytest.approx(0.1)
+
+
+def _open_loop_states(etv, env):
+    """The states of a real open-loop run (Table 1 file, 300 s: turns, dives, rolls)."""
+    from sitl.harness.eventfile import load_open_loop
+    from sitl.harness.missions import resolve_mission
+    from sitl.harness.openloop import integrate, start_state
+
+    path = resolve_mission("table1_openloop.csv")
+    schedule = load_open_loop(path, etv)
+    _, x0 = start_state(path, schedule, 300.0, 0.1, None, 2.0, 30.0)
+    return integrate(schedule, etv, env, x0, 300.0)[1].x
+
+
+def test_state_functions_of_an_array_are_each_rows_own_call_bit_for_bit(etv, env):
+    from sitl.plant import state
+
+    x = _open_loop_states(etv, env)
+    odd = x[:4].copy()
+    odd[0, 3:7] = (0.5, 0.5, 0.5, 0.5)            # pitch argument beyond ±1 before the clip: ±90°
+    odd[1, 3:7] = (0.5, -0.5, 0.5, 0.5)
+    odd[2, 3:7] = np.nan                          # NaN: the scalar min/max send pitch to +90°
+    odd[3, 3:7] = (0.0, 0.0, 0.0, -1.0)           # -0.0 and exact zeros
+    x = np.concatenate([x, odd])
+    for f in (state.euler_rad, state.vel_ned, state.R_nb):
+        rows = np.array([f(xi) for xi in x])
+        whole = f(x)
+        assert whole.shape == rows.shape
+        assert whole.tobytes() == rows.tobytes(), f.__name__
+        half = len(x) // 2
+        assert f(x[:2 * half].reshape(2, half, 13)).tobytes() == rows[:2 * half].tobytes()   # any leading shape
+        assert f(x[:0]).shape == (0, *rows.shape[1:])
+
+
+def test_geodetic_of_many_positions_is_each_ones_own_call_bit_for_bit(etv, env):
+    x = _open_loop_states(etv, env)
+    pos = np.concatenate([x[:, 0:3], [[0.0, 0.0, 0.0], [-0.0, -0.0, 1.0], [3e6, -2.5e7, 10.0]]])
+    rows = np.array([env.ned_to_geodetic(p) for p in pos])
+    assert np.column_stack(env.ned_to_geodetic(pos, rows=True)).tobytes() == rows.tobytes()
+    assert all(type(v) is float for v in env.ned_to_geodetic(pos[5]))
