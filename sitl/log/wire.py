@@ -172,3 +172,101 @@ def _row_dtype(gaps: Sequence[bytes], codes: Sequence[str]) -> np.dtype:
 
 def _sub_counts(counts: dict[str, int], name: str) -> dict[str, int]:
     return {k.removeprefix(f"{name}."): v for k, v in counts.items() if k.startswith(f"{name}.")}
+
+
+# --- proto3 messages of many rows whose zero values are left out -----------------------------
+# A part of a message: ("const", bytes) written as is; ("double", number, column) and
+# ("varint", number, column) a scalar field of an implicit-presence (proto3) double or
+# non-negative int32/int64, left out where the value is +0.0 / 0 (a -0.0 is written, as
+# google.protobuf does: it compares the bits); ("message", number, parts) a sub-message set on
+# every row (written even when empty), its parts in field-number order.
+Part = tuple[Any, ...]
+
+
+def encode_implicit_rows(parts: Sequence[Part], columns: Mapping[str, np.ndarray], n: int) -> list[bytes]:
+    """The bytes of n messages at once, as `SerializeToString` writes them: `parts` in field
+    order, `columns[name]` (n,) the values of the named fields. Fields of varying length and
+    presence, unlike `FixedLayout`: the rows are grouped by the width of every field (few
+    groups: a value that is 0, a varint one byte longer), each group's bytes joined as one
+    matrix, then one slice per row."""
+    pieces: list[tuple[np.ndarray, np.ndarray]] = []      # (widths (n,), bytes (n, max width))
+    _pieces(parts, columns, n, pieces)
+    if n == 0:
+        return []
+    merged: list[tuple[np.ndarray, np.ndarray]] = []        # runs of pieces whole on every row, joined
+    for w, b in pieces:
+        if merged and (w == b.shape[1]).all() and (merged[-1][0] == merged[-1][1].shape[1]).all():
+            b = np.concatenate((merged[-1][1], b), axis=1)
+            merged[-1] = (np.full(n, b.shape[1], dtype=np.int64), b)
+        else:
+            merged.append((w, b))
+    pieces = merged
+    widths = np.stack([w for w, _ in pieces], axis=1)       # (n, pieces)
+    key = np.zeros(n, dtype=np.int64)                        # the row's widths in a mixed radix
+    radix = 1
+    for column in widths.T:
+        values, code = np.unique(column, return_inverse=True)
+        if len(values) > 1:
+            key = key * len(values) + code
+            radix *= len(values)
+            if radix >= 2 ** 62:
+                raise ValueError("too many kinds of rows")
+    starts = np.empty(n, dtype=np.int64)
+    chunks: list[bytes] = []
+    at = 0
+    for first in np.unique(key, return_index=True)[1].tolist():
+        rows = np.flatnonzero(key == key[first])
+        shape = widths[first].tolist()
+        size = sum(shape)
+        chunks.append(np.concatenate([b[rows, :w] for (_, b), w in zip(pieces, shape) if w], axis=1).tobytes())
+        starts[rows] = at + size * np.arange(len(rows))
+        at += size * len(rows)
+    ends = starts + widths.sum(axis=1)
+    data = b"".join(chunks)
+    return [data[s:e] for s, e in zip(starts.tolist(), ends.tolist())]
+
+
+def _pieces(parts: Sequence[Part], columns: Mapping[str, np.ndarray], n: int,
+            pieces: list[tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+    """Append the pieces of `parts`; returns their total width per row."""
+    total = np.zeros(n, dtype=np.int64)
+    for part in parts:
+        kind = part[0]
+        if kind == "const":
+            pieces.append(_prefixed(part[1], np.zeros(n, dtype=np.int64), np.zeros((n, 0), dtype=np.uint8)))
+        elif kind == "double":
+            v = np.ascontiguousarray(columns[part[2]], dtype="<f8")
+            w, b = _prefixed(tag(part[1], _I64), np.full(n, 8, dtype=np.int64), v.view(np.uint8).reshape(n, 8))
+            pieces.append((np.where(v.view(np.uint64) != 0, w, 0), b))
+        elif kind == "varint":
+            v = np.asarray(columns[part[2]], dtype=np.uint64)
+            w, b = _prefixed(tag(part[1], _VARINT), *_varints(v))
+            pieces.append((np.where(v != 0, w, 0), b))
+        elif kind == "message":
+            header = len(pieces)
+            pieces.append((np.zeros(n, dtype=np.int64), np.zeros((n, 0), dtype=np.uint8)))   # its length: below
+            size = _pieces(part[2], columns, n, pieces)
+            pieces[header] = _prefixed(tag(part[1], _LEN), *_varints(size.astype(np.uint64)))
+            total += size
+        else:
+            raise ValueError(f"unknown message part {kind!r}")
+        total += pieces[-1][0] if kind != "message" else pieces[header][0]
+    return total
+
+
+def _prefixed(prefix: bytes, widths: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Constant bytes before each row's value bytes."""
+    head = np.broadcast_to(np.frombuffer(prefix, dtype=np.uint8), (len(widths), len(prefix)))
+    return widths + len(prefix), np.concatenate((head, b), axis=1)
+
+
+def _varints(v: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(byte count (n,), bytes (n, the longest count)) of the base-128 varints of non-negative integers."""
+    width = np.ones(len(v), dtype=np.int64)
+    longest = max(1, (int(v.max()).bit_length() + 6) // 7) if len(v) else 1
+    for j in range(1, longest):
+        width += v >= np.uint64(1) << np.uint64(7 * j)
+    b = np.empty((len(v), longest), dtype=np.uint8)
+    for j in range(longest):
+        b[:, j] = ((v >> np.uint64(7 * j)) & np.uint64(0x7F)) | np.where(width > j + 1, 0x80, 0).astype(np.uint64)
+    return width, b

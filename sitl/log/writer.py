@@ -211,13 +211,42 @@ _FOXGLOVE_LATER = {"/viz/vehicle": "SceneUpdate", "/viz/vehicle_estimate": "Scen
 class _TfEncoder:
     """/tf (`foxglove.FrameTransforms`): the static `enu -> ned` and `ned -> base_link` at the
     state's pose, both stamped with the log time. One message is kept and only its changing
-    fields are set each step (5 µs less than building it anew)."""
+    fields are set each step (5 µs less than building it anew); `encode_rows` writes the same
+    bytes for a whole trajectory."""
 
     def __init__(self, cls: Any) -> None:
         self._msg = cls(transforms=[_ENU_TO_NED, {"parent_frame_id": "ned", "child_frame_id": "base_link"}])
         static, pose = self._msg.transforms
         self._stamps = (static.timestamp, pose.timestamp)
         self._translation, self._rotation = pose.translation, pose.rotation
+        # The same bytes for many rows (`encode_rows`): FrameTransforms.transforms, the static
+        # transform then the pose, each its timestamp (field 1, set: written even when zero),
+        # its constant fields, then (the pose) translation and rotation.
+        transform = type(static)
+        d = transform.DESCRIPTOR.fields_by_name
+
+        def sub(name: str, leaves: dict[str, tuple[str, str]]) -> wire.Part:
+            f = d[name].message_type.fields_by_name
+            return ("message", d[name].number, sorted(((kind, f[leaf].number, column) for leaf, (kind, column)
+                                                       in leaves.items()), key=lambda p: p[1]))
+
+        stamp = sub("timestamp", {"seconds": ("varint", "seconds"), "nanos": ("varint", "nanos")})
+        assert d["timestamp"].number < min(f.number for f in transform.DESCRIPTOR.fields if f.name != "timestamp")
+        assert d["translation"].number < d["rotation"].number
+        pose_frames = transform(parent_frame_id="ned", child_frame_id="base_link").SerializeToString()
+        self._rows_parts: list[wire.Part] = [
+            ("message", 1, [stamp, ("const", transform(**_ENU_TO_NED).SerializeToString())]),
+            ("message", 1, [stamp, ("const", pose_frames),
+                            sub("translation", {k: ("double", k) for k in "xyz"}),
+                            sub("rotation", {k: ("double", f"q{k}") for k in "xyzw"})]),
+        ]
+
+    def encode_rows(self, ns: np.ndarray, x: np.ndarray) -> list[bytes]:
+        """`encode` of many rows at once (`wire.encode_implicit_rows`): log times (n,), states (n, 13)."""
+        sec, nsec = np.divmod(np.asarray(ns, dtype=np.int64), NS_PER_S)
+        cols = {"seconds": sec, "nanos": nsec, "x": x[:, 0], "y": x[:, 1], "z": x[:, 2],
+                "qw": x[:, 3], "qx": x[:, 4], "qy": x[:, 5], "qz": x[:, 6]}
+        return wire.encode_implicit_rows(self._rows_parts, cols, len(sec))
 
     def encode(self, ns: int, xs: list[float]) -> bytes:
         sec, nsec = divmod(ns, NS_PER_S)
@@ -752,12 +781,13 @@ class RunLog:
         act_data = self._enc.actuators_no_controls.encode_rows([steps, t, zeros, zeros, zeros, zeros, *act.T])
         xs, euler, dll, times = (np.asarray(x, dtype=float).tolist(), np.asarray(euler_rad, dtype=float).tolist(),
                                  depth_lat_lon.tolist(), t.tolist())
-        stamps = np.rint(t * 1e9).astype(np.int64).tolist()     # sim_time_ns of each: round() is rint
+        stamps_ns = np.rint(t * 1e9).astype(np.int64)            # sim_time_ns of each: round() is rint
+        tf_data, stamps = self._tf.encode_rows(stamps_ns, np.asarray(x, dtype=float)), stamps_ns.tolist()
         if self._closed:
             raise RuntimeError(f"{self.path}: log already closed")
-        # `_state_record`, `_log_viz` and `_write` of the three per-record topics, inlined: their
+        # `_state_record`, `_log_viz` and `_write` of the four per-record topics, inlined: their
         # Python calls were most of the per-record cost (each message still one `Channel.log`).
-        channels, counts, tf, add_state = self._channels, self._counts, self._tf.encode, self._columns.add_state
+        channels, counts, add_state = self._channels, self._counts, self._columns.add_state
         log_state, log_tf = channels["/sim/state"], channels["/tf"]
         log_forces, log_act = channels["/sim/forces"], channels["/sim/actuators"]
         for i, k in enumerate(range(first_step, first_step + n)):
@@ -775,7 +805,7 @@ class RunLog:
             log_state(state_data[i], log_time=ns)
             counts["/sim/state"] += 1
             add_state(k, times[i], dll_i[0], *euler_i)
-            log_tf(tf(ns, xs_i), log_time=ns)
+            log_tf(tf_data[i], log_time=ns)
             counts["/tf"] += 1
             if ns // NS_PER_S != self._last_second:
                 self._log_second(ns, xs_i, euler_i[2], dll_i)

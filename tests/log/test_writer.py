@@ -236,6 +236,7 @@ def test_a_trajectory_logged_at_once_is_the_records_logged_one_by_one(tmp_path: 
     depth, lat, lon = x[:, 2].copy(), rng.normal(size=n), rng.normal(size=n)
     forces = rng.normal(size=(n, 7, 6))
     commanded, applied = rng.normal(size=(n, 5)), rng.normal(size=(n, 5))
+    x[3, 0:7], x[4, 0:7], x[5, 4:6] = 0.0, -0.0, 0.0   # /tf leaves +0.0 out, writes -0.0
     forces[17, 2, 3] = math.nan                    # one record with a non-finite wrench: its error, its state
     applied[90, 0] = math.inf
     one_by_one, at_once = io.BytesIO(), io.BytesIO()
@@ -257,3 +258,21 @@ def test_a_trajectory_logged_at_once_is_the_records_logged_one_by_one(tmp_path: 
     assert messages(at_once) == expected
     assert sum(topic == "/log" for topic, _, _ in expected) == 2    # the two non-finite records' errors
     assert one_by_one.getvalue() == at_once.getvalue()
+
+
+def test_tf_of_many_rows_is_each_rows_own_message_byte_for_byte() -> None:
+    import sitl.log.writer as W
+    from sitl.log import schemas as S
+
+    tf = W._TfEncoder(S.message_type(*reversed(W._foxglove_schema("FrameTransforms"))))
+    rng = np.random.default_rng(5)
+    n = 300
+    x = rng.normal(size=(n, 13)) * rng.choice([1e-300, 1.0, 1e300], size=(n, 13))
+    ns = rng.integers(0, 2**45, size=n)
+    x[:8, 0:7] = 0.0                                       # zeros at every position, one at a time
+    x[np.arange(7), np.arange(7)] = rng.normal(size=7)
+    x[8, 0:7], x[9, 0:7] = -0.0, 5e-324
+    ns[10:16] = (0, 1, 127, 128, W.NS_PER_S, 2**33 * W.NS_PER_S)   # empty, one- and many-byte varints
+    expected = [tf.encode(int(k), row.tolist()) for k, row in zip(ns, x)]
+    assert tf.encode_rows(ns, x) == expected
+    assert tf.encode_rows(ns[:1], x[:1]) == expected[:1] and tf.encode_rows(ns[:0], x[:0]) == []
