@@ -779,10 +779,11 @@ class RunLog:
         state_data = self._enc.state.encode_rows([steps, *state.T])
         forces_data = self._enc.forces.encode_rows([steps, t, *wrenches.T])
         act_data = self._enc.actuators_no_controls.encode_rows([steps, t, zeros, zeros, zeros, zeros, *act.T])
-        xs, euler, dll, times = (np.asarray(x, dtype=float).tolist(), np.asarray(euler_rad, dtype=float).tolist(),
-                                 depth_lat_lon.tolist(), t.tolist())
+        xf = np.asarray(x, dtype=float)
+        euler, depths, times = np.asarray(euler_rad, dtype=float).tolist(), depth_lat_lon[:, 0].tolist(), t.tolist()
         stamps_ns = np.rint(t * 1e9).astype(np.int64)            # sim_time_ns of each: round() is rint
-        tf_data, stamps = self._tf.encode_rows(stamps_ns, np.asarray(x, dtype=float)), stamps_ns.tolist()
+        stamps, seconds = stamps_ns.tolist(), (stamps_ns // NS_PER_S).tolist()
+        tf_data = self._tf.encode_rows(stamps_ns, xf)
         if self._closed:
             raise RuntimeError(f"{self.path}: log already closed")
         # `_state_record`, `_log_viz` and `_write` of the four per-record topics, inlined: their
@@ -790,25 +791,25 @@ class RunLog:
         channels, counts, add_state = self._channels, self._counts, self._columns.add_state
         log_state, log_tf = channels["/sim/state"], channels["/tf"]
         log_forces, log_act = channels["/sim/forces"], channels["/sim/actuators"]
-        for i, k in enumerate(range(first_step, first_step + n)):
+        for i, (k, ok) in enumerate(zip(range(first_step, first_step + n), finite.tolist())):
             self._maybe_flush()
             self._last_step = k
-            if not finite[i]:
+            if not ok:
                 self._put_state(k, times[i], x[i], accel_body[i], euler_rad[i], depth_m[i], lat_deg[i], lon_deg[i],
                                 vel_ned[i])
                 self._put_forces(k, times[i], dict(zip(S.FORCE_GROUPS, wrenches[i].reshape(-1, 6))))
                 self._put_actuators(k, times[i], None, 0, 0, commanded[i], applied[i])
                 continue
-            ns, xs_i, euler_i, dll_i = stamps[i], xs[i], euler[i], dll[i]
+            ns, euler_i = stamps[i], euler[i]
             if ns > self._open_chunk_max_ns:
                 self._open_chunk_max_ns = ns
             log_state(state_data[i], log_time=ns)
             counts["/sim/state"] += 1
-            add_state(k, times[i], dll_i[0], *euler_i)
+            add_state(k, times[i], depths[i], *euler_i)
             log_tf(tf_data[i], log_time=ns)
             counts["/tf"] += 1
-            if ns // NS_PER_S != self._last_second:
-                self._log_second(ns, xs_i, euler_i[2], dll_i)
+            if seconds[i] != self._last_second:
+                self._log_second(ns, xf[i].tolist(), euler_i[2], depth_lat_lon[i].tolist())
             self._steps_since_flush += 1
             log_forces(forces_data[i], log_time=ns)
             counts["/sim/forces"] += 1
