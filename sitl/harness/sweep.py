@@ -35,7 +35,7 @@ from sitl.harness.eventfile import load_open_loop
 from sitl.harness.missions import resolve_mission
 from sitl.harness.openloop import commanded_inputs, start_state
 from sitl.plant.equilibrium import surface_start
-from sitl.plant import actuators, model
+from sitl.plant import actuators, frames, model
 from sitl.plant.environment import Environment
 from sitl.plant.packing import vehicle_arrays, vehicle_kernel_args, water_kernel_args
 from sitl.plant.params import VehicleParams, load_vehicle, load_vehicle_text
@@ -154,23 +154,13 @@ def sweep(vehicles: list[VehicleParams], u_cmd: np.ndarray, x0: np.ndarray, dt_s
     return SweepResult(np.arange(x.shape[1]) * every * dt_s, x, records, len(u_cmd) - 1, every, cpu, wall)
 
 
-def _euler_deg(q: np.ndarray) -> np.ndarray:
-    """(..., 3) roll, pitch, yaw in degrees of quaternions (..., 4): `frames.euler_from_quat` over arrays."""
-    w, x, y, z = np.moveaxis(q, -1, 0)
-    n = w * w + x * x + y * y + z * z
-    roll = np.arctan2(2.0 * (w * x + y * z), n - 2.0 * (x * x + y * y))
-    pitch = np.arcsin(np.clip(2.0 * (w * y - z * x) / n, -1.0, 1.0))
-    yaw = np.arctan2(2.0 * (w * z + x * y), n - 2.0 * (y * y + z * z))
-    return np.degrees(np.stack([roll, pitch, yaw], axis=-1))
-
-
 def trajectory_numbers(res: SweepResult) -> dict[str, np.ndarray]:
     """Per vehicle, from the kept records (up to its last): final position, depth and heading change,
     roll range (deg), diverged (1.0 when it stopped early)."""
     kept = np.clip((res.records - 1) // res.every, 0, res.x.shape[1] - 1)
     rows = np.arange(len(res.x))
     end = res.x[rows, kept]
-    euler = _euler_deg(res.x[:, :, 3:7])
+    euler = np.degrees(frames.euler_from_quat(res.x[:, :, 3:7]))   # a diverged record's NaN roll and yaw stay NaN
     yaw = np.unwrap(np.where(np.isfinite(euler[:, :, 2]), euler[:, :, 2], 0.0), period=360.0, axis=1)
     return {"final_north_m": end[:, 0], "final_east_m": end[:, 1], "final_depth_m": end[:, 2],
             "depth_change_m": end[:, 2] - res.x[:, 0, 2], "heading_change_deg": yaw[rows, kept] - yaw[:, 0],
