@@ -6,10 +6,11 @@ Velocities: ``nu`` is relative to the earth, ``nu_r`` relative to the water
 (``ν_r = ν − [R_nbᵀ v_c; 0]``). Deviations from the paper are listed in docs/physics.md; the ones
 that change behaviour are vehicle-file options.
 
-Each group is written once, as a compiled kernel ``tau_*`` in `sitl.plant.model` over numpy arrays
-and the vehicle's numbers for that group (the fields of the matching `sitl.plant.packing` tuple, in
-order); the equations of motion call the kernels, and these functions (``hydrostatics(R_nb,
-depth_m, params)``, …) only pack their arguments for them. ``coriolis_matrix``,
+Each group is written once, as a compiled kernel ``tau_*(tau, …)`` in `sitl.plant.model` that
+writes its wrench into the 6-vector ``tau`` (the equations of motion pass a row of their (7, 6)
+τ), over numpy arrays and the vehicle's numbers for that group (the fields of the matching
+`sitl.plant.packing` tuple, in order); these functions (``hydrostatics(R_nb, depth_m, params)``,
+…) only pack their arguments for them and return a new array. ``coriolis_matrix``,
 ``coriolis_times_nu``, ``fin_coefficients`` and ``submerged_fraction`` are the kernels themselves.
 """
 
@@ -36,7 +37,9 @@ def hydrostatics(R_nb: np.ndarray, depth_m: float, params: VehicleParams) -> np.
 
     Buoyancy scales with the submerged fraction of the hull, so the vehicle floats at the surface
     instead of flying out of the water (docs/physics.md "free surface")."""
-    return tau_hydrostatics(_vec(R_nb), float(depth_m), *vehicle_arrays(params).hydrostatics)
+    tau = np.empty(6)
+    tau_hydrostatics(tau, _vec(R_nb), float(depth_m), *vehicle_arrays(params).hydrostatics)
+    return tau
 
 
 # --- 3.2 fins -----------------------------------------------------------------------------------
@@ -59,14 +62,18 @@ def fin_forces(nu_r: np.ndarray, fin_rad: np.ndarray, params: VehicleParams, rho
     force; across a ±5 cm band around the surface its force fades linearly.
     """
     R = np.eye(3) if R_nb is None else _vec(R_nb)
-    return tau_fins(_vec(nu_r), _vec(fin_rad), float(rho_kg_m3), R, float(depth_m), *vehicle_arrays(params).fins)
+    tau = np.empty(6)
+    tau_fins(tau, _vec(nu_r), _vec(fin_rad), float(rho_kg_m3), R, float(depth_m), *vehicle_arrays(params).fins)
+    return tau
 
 
 # --- 3.3 propeller ------------------------------------------------------------------------------
 
 def propeller(rpm: float, u_r_m_s: float, params: VehicleParams) -> np.ndarray:
     """F_P (paper §3.3): thrust along +X at the shaft, roll torque proportional to RPM."""
-    return tau_prop(float(rpm), float(u_r_m_s), *vehicle_arrays(params).propeller)
+    tau = np.empty(6)
+    tau_prop(tau, float(rpm), float(u_r_m_s), *vehicle_arrays(params).propeller)
+    return tau
 
 
 # --- 3.4 damping --------------------------------------------------------------------------------
@@ -77,7 +84,9 @@ def damping(nu_r: np.ndarray, params: VehicleParams) -> np.ndarray:
     Hull (body) lift is a cross-flow force at the hull's centre of pressure x_cp,
     ``F = Y_uvl·|u|·(v + x_cp r, w − x_cp q)``; written at x_cp it never does positive work.
     It stands in for the speed-scheduled Y_uv, Z_uw, M_uw, N_uv terms of Prestero (2001)."""
-    return tau_damping(_vec(nu_r), *vehicle_arrays(params).damping)
+    tau = np.empty(6)
+    tau_damping(tau, _vec(nu_r), *vehicle_arrays(params).damping)
+    return tau
 
 
 # --- 3.5 Coriolis and centripetal ---------------------------------------------------------------
@@ -89,7 +98,9 @@ def coriolis(nu: np.ndarray, nu_r: np.ndarray, vc_dot_body: np.ndarray | None, p
     rate of change of the current velocity seen in the body frame, entering as −M_A[:, :3]·(−v̇_c)."""
     vc = np.zeros(3) if vc_dot_body is None else _vec(vc_dot_body)
     m = vehicle_arrays(params).masses
-    return tau_coriolis(_vec(nu), _vec(nu_r), vc, m.M_RB, m.M_A, m.munk_moments)
+    tau = np.empty(6)
+    tau_coriolis(tau, np.empty((6, 6)), np.empty(6), _vec(nu), _vec(nu_r), vc, m.M_RB, m.M_A, m.munk_moments)
+    return tau
 
 
 # --- seafloor -----------------------------------------------------------------------------------
@@ -101,4 +112,6 @@ def seafloor_contact(R_nb: np.ndarray, depth_m: float, vel_ned: np.ndarray, para
     contact, floor = vehicle_arrays(params).contact, water_arrays(env).seafloor_depth_m
     if not touching_seafloor(float(depth_m), floor, contact.hull_radius_m):
         return None
-    return tau_contact(_vec(R_nb), float(depth_m), _vec(vel_ned), floor, *contact)
+    tau = np.empty(6)
+    tau_contact(tau, _vec(R_nb), float(depth_m), _vec(vel_ned), floor, *contact)
+    return tau

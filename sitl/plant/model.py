@@ -9,9 +9,17 @@ imports nothing from `sitl`.
 
 Layout: body-frame wrenches ``τ = [X, Y, Z, K, M, N]`` (N, N·m) about the CB on the right-hand side of
 ``(M_RB + M_A) ν̇ = Σ τ`` (paper Eq. 4); ``nu`` relative to the earth, ``nu_r`` to the water. Each
-force group is one kernel ``tau_*`` whose trailing parameters are the fields of the matching
+force group is one kernel ``tau_*(tau, …)`` writing its wrench into ``tau`` (a row of the
+equations of motion's (7, 6) τ), whose trailing parameters are the fields of the matching
 `sitl.plant.packing` tuple; the public functions of `forces`, `dynamics`, `frames` and
-`environment` pack their arguments and call these. Deviations from the paper: docs/physics.md.
+`environment` pack their arguments and call these.
+
+No heap allocation per step: the hot path (`equations_of_motion_into`, `rk4_into`, the loop of
+`trajectory_kernel`) writes into caller-given arrays and one workspace (`rk4_workspace`) made
+once per call, with 3-vectors as tuples; the ``*_into`` helpers are the implementation and the
+allocating kernels beside them (``skew``, ``R_nb_of``, ``equations_of_motion``, ``rk4_kernel``, …)
+only make their output arrays and call them. Every sum keeps the order of the matrix form it
+implements (A·x row by row, left to right), so the bits are those of the array expressions. Deviations from the paper: docs/physics.md.
 """
 
 from __future__ import annotations
@@ -20,6 +28,7 @@ import math
 
 import numpy as np
 from numba import njit, prange
+from numba.extending import register_jitable
 
 FIN_TABLE_STEP_RAD = math.radians(0.05)  # resolution of the resampled fin tables (params.resampled_fin_tables)
 # a fin's lift fades from full to zero as its centre of pressure rises through ±5 cm of the surface
@@ -31,13 +40,11 @@ FIN_SURFACE_BAND_M = 0.05
 # the same arithmetic, without a call and its reference counting per small array (≈ 20 % of a step).
 
 @njit(cache=True, inline="always")
-def cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """a × b for 3-vectors (compiled; the kernels' cross product)."""
-    c = np.empty(3)
-    c[0] = a[1] * b[2] - a[2] * b[1]
-    c[1] = a[2] * b[0] - a[0] * b[2]
-    c[2] = a[0] * b[1] - a[1] * b[0]
-    return c
+def cross(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
+    """a × b for 3-vectors (arrays or 3-tuples), as a 3-tuple (compiled; the kernels' cross product)."""
+    return (a[1] * b[2] - a[2] * b[1],
+            a[2] * b[0] - a[0] * b[2],
+            a[0] * b[1] - a[1] * b[0])
 
 
 @njit(cache=True, inline="always")
@@ -61,24 +68,34 @@ def dot(a: np.ndarray, b: np.ndarray) -> float:
 
 
 @njit(cache=True, inline="always")
-def matvec(A: np.ndarray, x: np.ndarray) -> np.ndarray:
-    """A·x, each row summed left to right (compiled; no BLAS, so the same bits on every machine)."""
-    out = np.zeros(A.shape[0])
-    for i in range(A.shape[0]):
-        s = 0.0
-        for j in range(A.shape[1]):
-            s += A[i, j] * x[j]
-        out[i] = s
-    return out
+def row_dot(A: np.ndarray, i: int, x: np.ndarray) -> float:
+    """(A·x)ᵢ = Σⱼ A[i, j]·x[j] over the len(x) first columns, summed left to right (compiled)."""
+    s = 0.0
+    for j in range(len(x)):
+        s += A[i, j] * x[j]
+    return s
 
 
 @njit(cache=True, inline="always")
+def matvec_into(out: np.ndarray, A: np.ndarray, x: np.ndarray) -> None:
+    """out = A·x, each row summed left to right (compiled; no BLAS, so the same bits on every machine)."""
+    for i in range(A.shape[0]):
+        out[i] = row_dot(A, i, x)
+
+
+@register_jitable  # plain Python when called from Python: `params` reads `skew.py_func` without compiling
+def skew_into(S: np.ndarray, a: np.ndarray) -> None:
+    """S = S(a), the 3×3 such that S(a) @ b == cross(a, b) (S may be a block of a larger matrix)."""
+    S[0, 0], S[0, 1], S[0, 2] = 0.0, -a[2], a[1]
+    S[1, 0], S[1, 1], S[1, 2] = a[2], 0.0, -a[0]
+    S[2, 0], S[2, 1], S[2, 2] = -a[1], a[0], 0.0
+
+
+@njit(cache=True)
 def skew(a: np.ndarray) -> np.ndarray:
     """S(a) such that S(a) @ b == cross(a, b) (compiled; a: 3-vector array)."""
-    S = np.zeros((3, 3))  # filled element by element: a nested-list literal is slow when compiled
-    S[0, 1], S[0, 2] = -a[2], a[1]
-    S[1, 0], S[1, 2] = a[2], -a[0]
-    S[2, 0], S[2, 1] = -a[1], a[0]
+    S = np.empty((3, 3))
+    skew_into(S, a)
     return S
 
 
@@ -99,45 +116,73 @@ def bisect(grid: np.ndarray, x: float, right: bool) -> int:
 # --- Kinematics (docs/architecture.md: q_nb scalar first, R_nb body → NED) --------------------
 
 @njit(cache=True, inline="always")
-def R_nb_of(q_nb: np.ndarray) -> np.ndarray:
-    """R_nb from q_nb (w, x, y, z), normalised on the fly (compiled; `frames.rotation_from_quat` wraps it)."""
+def R_nb_into(R: np.ndarray, q_nb: np.ndarray) -> None:
+    """R = R_nb from q_nb (w, x, y, z), normalised on the fly (compiled)."""
     w, x, y, z = q_nb[0], q_nb[1], q_nb[2], q_nb[3]
     s = 2.0 / (w * w + x * x + y * y + z * z)
-    R = np.empty((3, 3))
     R[0, 0], R[0, 1], R[0, 2] = 1 - s * (y * y + z * z), s * (x * y - w * z), s * (x * z + w * y)
     R[1, 0], R[1, 1], R[1, 2] = s * (x * y + w * z), 1 - s * (x * x + z * z), s * (y * z - w * x)
     R[2, 0], R[2, 1], R[2, 2] = s * (x * z - w * y), s * (y * z + w * x), 1 - s * (x * x + y * y)
+
+
+@njit(cache=True)
+def R_nb_of(q_nb: np.ndarray) -> np.ndarray:
+    """R_nb from q_nb (w, x, y, z), normalised on the fly (compiled; `frames.rotation_from_quat` wraps it)."""
+    R = np.empty((3, 3))
+    R_nb_into(R, q_nb)
     return R
 
 
 @njit(cache=True, inline="always")
-def q_dot_of(q_nb: np.ndarray, omega_body: np.ndarray) -> np.ndarray:
-    """q̇ = ½ q ⊗ (0, ω) (compiled; `frames.quat_derivative` wraps it)."""
+def q_dot_into(q_dot: np.ndarray, q_nb: np.ndarray, omega_body: np.ndarray) -> None:
+    """q̇ = ½ q ⊗ (0, ω) into q_dot (4,) (compiled)."""
     w, x, y, z = q_nb[0], q_nb[1], q_nb[2], q_nb[3]
     p, q, r = omega_body[0], omega_body[1], omega_body[2]
-    q_dot = np.empty(4)
     q_dot[0] = 0.5 * (-x * p - y * q - z * r)
     q_dot[1] = 0.5 * (w * p + y * r - z * q)
     q_dot[2] = 0.5 * (w * q + z * p - x * r)
     q_dot[3] = 0.5 * (w * r + x * q - y * p)
+
+
+@njit(cache=True)
+def q_dot_of(q_nb: np.ndarray, omega_body: np.ndarray) -> np.ndarray:
+    """q̇ = ½ q ⊗ (0, ω) (compiled; `frames.quat_derivative` wraps it)."""
+    q_dot = np.empty(4)
+    q_dot_into(q_dot, q_nb, omega_body)
     return q_dot
 
 
 # --- The water: a current profile over depth (docs/physics.md §10) ----------------------------
 
-@njit(cache=True)
-def current_at(depths_m: np.ndarray, ned_m_s: np.ndarray, depth_m: float) -> tuple[np.ndarray, np.ndarray]:
-    """(v_c, dv_c/dz) in NED at a depth: piecewise linear between the profile's depths, constant
-    beyond its ends (zero gradient there)."""
+@njit(cache=True, inline="always")
+def current_into(v_c: np.ndarray, dv_c_dz: np.ndarray, depths_m: np.ndarray, ned_m_s: np.ndarray,
+                 depth_m: float) -> None:
+    """v_c and dv_c/dz (3,) in NED at a depth: piecewise linear between the profile's depths,
+    constant beyond its ends (zero gradient there)."""
     n = len(depths_m)
     if n == 1 or depth_m <= depths_m[0]:
-        return ned_m_s[0].copy(), np.zeros(3)
-    if depth_m >= depths_m[n - 1]:
-        return ned_m_s[n - 1].copy(), np.zeros(3)
-    i = bisect(depths_m, depth_m, False) - 1
-    f = (depth_m - depths_m[i]) / (depths_m[i + 1] - depths_m[i])
-    dv = ned_m_s[i + 1] - ned_m_s[i]
-    return ned_m_s[i] + f * dv, dv / (depths_m[i + 1] - depths_m[i])
+        end = 0
+    elif depth_m >= depths_m[n - 1]:
+        end = n - 1
+    else:
+        i = bisect(depths_m, depth_m, False) - 1
+        f = (depth_m - depths_m[i]) / (depths_m[i + 1] - depths_m[i])
+        for j in range(3):
+            dv = ned_m_s[i + 1, j] - ned_m_s[i, j]
+            v_c[j] = ned_m_s[i, j] + f * dv
+            dv_c_dz[j] = dv / (depths_m[i + 1] - depths_m[i])
+        return
+    for j in range(3):
+        v_c[j] = ned_m_s[end, j]
+        dv_c_dz[j] = 0.0
+
+
+@njit(cache=True)
+def current_at(depths_m: np.ndarray, ned_m_s: np.ndarray, depth_m: float) -> tuple[np.ndarray, np.ndarray]:
+    """(v_c, dv_c/dz) in NED at a depth (`current_into`, into new arrays)."""
+    v_c, dv_c_dz = np.empty(3), np.empty(3)
+    current_into(v_c, dv_c_dz, depths_m, ned_m_s, depth_m)
+    return v_c, dv_c_dz
 
 
 # --- 3.1 hydrostatics -------------------------------------------------------------------------
@@ -157,19 +202,19 @@ def submerged_fraction(depth_m: float, hull_radius_m: float) -> float:
 
 
 @njit(cache=True)
-def tau_hydrostatics(R_nb: np.ndarray, depth_m: float, W: float, B: float, r_g: np.ndarray, r_b: np.ndarray,
-                     hull_radius_m: float) -> np.ndarray:
-    """F_H = −g(η) (paper §3.1, Eq. 5-6): weight W at r_g and buoyancy B at r_b, both along the
-    NED down axis seen in the body, ``k = R_nbᵀ e₃``; B × submerged fraction at the surface."""
+def tau_hydrostatics(tau: np.ndarray, R_nb: np.ndarray, depth_m: float, W: float, B: float, r_g: np.ndarray,
+                     r_b: np.ndarray, hull_radius_m: float) -> None:
+    """τ (6,) = F_H = −g(η) (paper §3.1, Eq. 5-6): weight W at r_g and buoyancy B at r_b, both along
+    the NED down axis seen in the body, ``k = R_nbᵀ e₃``; B × submerged fraction at the surface."""
     k = R_nb[2]
     if not depth_m >= hull_radius_m:  # near or above the surface (or NaN, which stays NaN)
         B = B * submerged_fraction(depth_m, hull_radius_m)
-    f_g = W * k
-    f_b = -B * k
-    tau = np.empty(6)
-    tau[:3] = f_g + f_b
-    tau[3:] = cross(r_g, f_g) + cross(r_b, f_b)
-    return tau
+    f_g = (W * k[0], W * k[1], W * k[2])
+    f_b = (-B * k[0], -B * k[1], -B * k[2])
+    m_g, m_b = cross(r_g, f_g), cross(r_b, f_b)
+    for i in range(3):
+        tau[i] = f_g[i] + f_b[i]
+        tau[3 + i] = m_g[i] + m_b[i]
 
 
 # --- 3.2 fins ---------------------------------------------------------------------------------
@@ -191,17 +236,20 @@ def fin_coefficients(alpha_rad: float, cl_table: np.ndarray, cd_table: np.ndarra
 
 
 @njit(cache=True)
-def tau_fins(nu_r: np.ndarray, delta_rad: np.ndarray, rho_kg_m3: float, R_nb: np.ndarray, depth_m: float,
-             r_fin: np.ndarray, n_fin: np.ndarray, area_m2: np.ndarray, cl: np.ndarray, cd: np.ndarray,
-             local_inflow: bool, paper_lift: bool) -> np.ndarray:
-    """τ_fins = Σᵢ [F_i; r_i × F_i] (paper §3.2, Eq. 7-8); the options are described at `forces.fin_forces`."""
+def tau_fins(tau: np.ndarray, nu_r: np.ndarray, delta_rad: np.ndarray, rho_kg_m3: float, R_nb: np.ndarray,
+             depth_m: float, r_fin: np.ndarray, n_fin: np.ndarray, area_m2: np.ndarray, cl: np.ndarray,
+             cd: np.ndarray, local_inflow: bool, paper_lift: bool) -> None:
+    """τ (6,) = τ_fins = Σᵢ [F_i; r_i × F_i] (paper §3.2, Eq. 7-8); the options are described at
+    `forces.fin_forces`."""
     v_r, omega = nu_r[:3], nu_r[3:]
     k = R_nb[2]
-    tau = np.zeros(6)
+    for j in range(6):
+        tau[j] = 0.0
     for i in range(len(delta_rad)):
         r, n = r_fin[i], n_fin[i]
         if local_inflow:
-            v_fin = v_r + cross(omega, r)          # water velocity at the fin's centre of pressure
+            w = cross(omega, r)
+            v_fin = (v_r[0] + w[0], v_r[1] + w[1], v_r[2] + w[2])  # water velocity at the fin's centre of pressure
             u_x, u_n = v_fin[0], dot(v_fin, n)
             V2 = u_x * u_x + u_n * u_n
             if V2 == 0.0:
@@ -227,10 +275,9 @@ def tau_fins(nu_r: np.ndarray, delta_rad: np.ndarray, rho_kg_m3: float, R_nb: np
             qA *= abs(math.sin(alpha))
         L, D = qA * c_L, qA * c_D
         # lift along −sinγ x̂ + cosγ n, drag along −(cosγ x̂ + sinγ n)
-        F = (L * c_gamma - D * s_gamma) * n
-        F[0] += -L * s_gamma - D * c_gamma
+        f_n = L * c_gamma - D * s_gamma
+        F = (f_n * n[0] + (-L * s_gamma - D * c_gamma), f_n * n[1], f_n * n[2])
         add_wrench(tau, r, F)
-    return tau
 
 
 # --- 3.3 propeller ----------------------------------------------------------------------------
@@ -251,31 +298,50 @@ def table_thrust_n(rpm: float, speed_m_s: float, rpm_grid: np.ndarray, speed_gri
 
 
 @njit(cache=True)
-def tau_prop(rpm: float, u_r_m_s: float, rpm_grid: np.ndarray, speed_grid_m_s: np.ndarray, thrust_n: np.ndarray,
-             roll_torque_nm_per_rpm: float) -> np.ndarray:
-    """τ_prop (paper §3.3): thrust T(RPM, u_r) along +X, roll torque k·RPM."""
-    tau = np.zeros(6)
+def tau_prop(tau: np.ndarray, rpm: float, u_r_m_s: float, rpm_grid: np.ndarray, speed_grid_m_s: np.ndarray,
+             thrust_n: np.ndarray, roll_torque_nm_per_rpm: float) -> None:
+    """τ (6,) = τ_prop (paper §3.3): thrust T(RPM, u_r) along +X, roll torque k·RPM."""
+    for j in range(6):
+        tau[j] = 0.0
     tau[0] = table_thrust_n(rpm, u_r_m_s, rpm_grid, speed_grid_m_s, thrust_n)
     tau[3] = roll_torque_nm_per_rpm * rpm
-    return tau
 
 
 # --- 3.4 damping ------------------------------------------------------------------------------
 
 @njit(cache=True)
-def tau_damping(nu_r: np.ndarray, D_q: np.ndarray, D_l: np.ndarray, body_lift_kg_m: float, x_cp_m: float) -> np.ndarray:
-    """F_D = D_q·(ν_r∘|ν_r|) + D_l·ν_r (paper §3.4) + hull lift at x_cp; see `forces.damping`."""
-    tau = matvec(D_q, nu_r * np.abs(nu_r)) + matvec(D_l, nu_r)
+def tau_damping(tau: np.ndarray, nu_r: np.ndarray, D_q: np.ndarray, D_l: np.ndarray, body_lift_kg_m: float,
+                x_cp_m: float) -> None:
+    """τ (6,) = F_D = D_q·(ν_r∘|ν_r|) + D_l·ν_r (paper §3.4) + hull lift at x_cp; see `forces.damping`."""
+    for i in range(6):
+        quadratic = 0.0  # (D_q·(ν_r∘|ν_r|))ᵢ
+        for j in range(len(nu_r)):
+            quadratic += D_q[i, j] * (nu_r[j] * abs(nu_r[j]))
+        tau[i] = quadratic + row_dot(D_l, i, nu_r)
     c, x_cp = body_lift_kg_m * abs(nu_r[0]), x_cp_m
     f_y, f_z = c * (nu_r[1] + x_cp * nu_r[5]), c * (nu_r[2] - x_cp * nu_r[4])
     tau[1] += f_y
     tau[2] += f_z
     tau[4] -= x_cp * f_z
     tau[5] += x_cp * f_y
-    return tau
 
 
 # --- 3.5 Coriolis and centripetal -------------------------------------------------------------
+
+@njit(cache=True, inline="always")
+def coriolis_matrix_into(C: np.ndarray, h: np.ndarray, M: np.ndarray, nu: np.ndarray) -> None:
+    """C (6, 6) = C(ν) of `coriolis_matrix`, with h (6,) the momenta ½(M + Mᵀ)ν on the way."""
+    for i in range(6):
+        h[i] = 0.5 * (row_dot(M, i, nu) + row_dot(M.T, i, nu))
+    skew_into(C[3:, :3], h[:3])
+    skew_into(C[3:, 3:], h[3:])
+    for i in range(3):
+        for j in range(3):
+            C[i, j] = 0.0
+            C[3 + i, j] = -C[3 + i, j]          # −S(a)
+            C[i, 3 + j] = C[3 + i, j]
+            C[3 + i, 3 + j] = -C[3 + i, 3 + j]  # −S(b)
+
 
 @njit(cache=True)
 def coriolis_matrix(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
@@ -284,21 +350,17 @@ def coriolis_matrix(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
 
     C_RB(ν) = coriolis_matrix(M_RB, ν), C_A(ν_r) = coriolis_matrix(M_A, ν_r). Replaces the paper's
     Fig. 6, which is not skew-symmetric (docs/physics.md)."""
-    h = 0.5 * (matvec(M, nu) + matvec(M.T, nu))  # the momenta ½(M + Mᵀ)ν: a = h[:3], b = h[3:]
-    S_a, S_b = skew(h[:3]), skew(h[3:])
-    C = np.zeros((6, 6))
-    for i in range(3):
-        for j in range(3):
-            C[i, 3 + j] = -S_a[i, j]
-            C[3 + i, j] = -S_a[i, j]
-            C[3 + i, 3 + j] = -S_b[i, j]
+    C, h = np.empty((6, 6)), np.empty(6)
+    coriolis_matrix_into(C, h, M, nu)
     return C
 
 
 @njit(cache=True)
 def coriolis_times_nu(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
     """C(ν)·ν for the mass matrix M (see :func:`coriolis_matrix`)."""
-    return matvec(coriolis_matrix(M, nu), nu)
+    out = np.empty(6)
+    matvec_into(out, coriolis_matrix(M, nu), nu)
+    return out
 
 
 # the entries of C_A(ν) whose products with ν are the Munk moments, (m₁₁ − m₃₃)·u·w in pitch and
@@ -307,18 +369,22 @@ MUNK_ENTRIES = ((4, 0), (4, 2), (5, 0), (5, 1))
 
 
 @njit(cache=True)
-def tau_coriolis(nu: np.ndarray, nu_r: np.ndarray, vc_dot_body: np.ndarray, M_RB: np.ndarray,
-                 M_A: np.ndarray, munk_moments: bool) -> np.ndarray:
-    """F_C = −C_RB(ν)ν − C_A(ν_r)ν_r + M_A[:, :3]·v̇_c (replaces the paper's Eq. 11). Without
-    ``munk_moments`` (the paper's formulation: its Eq. 11 and Fig. 6 have none) the entries of
-    `MUNK_ENTRIES` of C_A and their transposes are zero, as in Fossen's remus100.py option."""
-    if munk_moments:
-        return -coriolis_times_nu(M_RB, nu) - coriolis_times_nu(M_A, nu_r) + matvec(M_A[:, :3], vc_dot_body)
-    C_A = coriolis_matrix(M_A, nu_r)
-    for i, j in MUNK_ENTRIES:
-        C_A[i, j] = 0.0
-        C_A[j, i] = 0.0
-    return -coriolis_times_nu(M_RB, nu) - matvec(C_A, nu_r) + matvec(M_A[:, :3], vc_dot_body)
+def tau_coriolis(tau: np.ndarray, C: np.ndarray, h: np.ndarray, nu: np.ndarray, nu_r: np.ndarray,
+                 vc_dot_body: np.ndarray, M_RB: np.ndarray, M_A: np.ndarray, munk_moments: bool) -> None:
+    """τ (6,) = F_C = −C_RB(ν)ν − C_A(ν_r)ν_r + M_A[:, :3]·v̇_c (replaces the paper's Eq. 11); C (6, 6)
+    and h (6,) are scratch. Without ``munk_moments`` (the paper's formulation: its Eq. 11 and Fig. 6
+    have none) the entries of `MUNK_ENTRIES` of C_A and their transposes are zero, as in Fossen's
+    remus100.py option."""
+    coriolis_matrix_into(C, h, M_RB, nu)
+    for i in range(6):
+        tau[i] = -row_dot(C, i, nu)
+    coriolis_matrix_into(C, h, M_A, nu_r)
+    if not munk_moments:
+        for i, j in MUNK_ENTRIES:
+            C[i, j] = 0.0
+            C[j, i] = 0.0
+    for i in range(6):
+        tau[i] = tau[i] - row_dot(C, i, nu_r) + row_dot(M_A, i, vc_dot_body)
 
 
 # --- seafloor ---------------------------------------------------------------------------------
@@ -330,84 +396,141 @@ def touching_seafloor(depth_m: float, seafloor_depth_m: float, hull_radius_m: fl
 
 
 @njit(cache=True)
-def tau_contact(R_nb: np.ndarray, depth_m: float, vel_ned: np.ndarray, seafloor_depth_m: float, hull_radius_m: float,
-                stiffness_n_m: float, damping_n_s_m: float, friction_n_s_m: float) -> np.ndarray:
-    """Seafloor contact at the CB: a one-sided spring-damper along NED down plus viscous
+def tau_contact(tau: np.ndarray, R_nb: np.ndarray, depth_m: float, vel_ned: np.ndarray, seafloor_depth_m: float,
+                hull_radius_m: float, stiffness_n_m: float, damping_n_s_m: float, friction_n_s_m: float) -> None:
+    """τ (6,): seafloor contact at the CB, a one-sided spring-damper along NED down plus viscous
     friction, rotated into the body (``R_nbᵀ f_ned``); zero when clear."""
-    tau = np.zeros(6)
+    for j in range(6):
+        tau[j] = 0.0
     if not touching_seafloor(depth_m, seafloor_depth_m, hull_radius_m):
-        return tau
+        return
     penetration = depth_m + hull_radius_m - seafloor_depth_m
-    f_ned = np.empty(3)
-    f_ned[0] = -friction_n_s_m * vel_ned[0]
-    f_ned[1] = -friction_n_s_m * vel_ned[1]
-    f_ned[2] = min(-(stiffness_n_m * penetration + damping_n_s_m * vel_ned[2]), 0.0)
-    tau[:3] = matvec(R_nb.T, f_ned)
-    return tau
+    f_ned = (-friction_n_s_m * vel_ned[0], -friction_n_s_m * vel_ned[1],
+             min(-(stiffness_n_m * penetration + damping_n_s_m * vel_ned[2]), 0.0))
+    matvec_into(tau[:3], R_nb.T, f_ned)
 
 
 # --- 3.6 equations of motion and the RK4 step (§4.2) ------------------------------------------
 
 @njit(cache=True)
-def equations_of_motion(x: np.ndarray, u: np.ndarray, vehicle: tuple, water: tuple) -> tuple[np.ndarray, np.ndarray]:
-    """(ẋ (13,), τ (7, 6)): the state derivative and the wrenches of `FORCE_GROUPS` in order
-    (the last row their sum) at state x under applied actuators u (paper Eq. 4, §3.6).
+def eom_workspace() -> tuple:
+    """Scratch for `equations_of_motion_into`, allocated once per caller: R_nb (3, 3), ν_r (6,),
+    v̇_c in the body (3,), v_c and dv_c/dz in NED (3,), v_c in the body (3,), C (6, 6) and h (6,)
+    of `coriolis_matrix_into`."""
+    return (np.empty((3, 3)), np.empty(6), np.empty(3), np.empty(3), np.empty(3), np.empty(3),
+            np.empty((6, 6)), np.empty(6))
+
+
+@njit(cache=True)
+def equations_of_motion_into(x_dot: np.ndarray, tau: np.ndarray, work: tuple, x: np.ndarray, u: np.ndarray,
+                             vehicle: tuple, water: tuple) -> None:
+    """x_dot (13,) = ẋ and tau (7, 6) = the wrenches of `FORCE_GROUPS` in order (the last row their
+    sum) at state x under applied actuators u (paper Eq. 4, §3.6), with ``work`` from
+    `eom_workspace`; no heap allocation. x_dot must not be x.
 
     ``vehicle`` and ``water`` are `packing.Vehicle` and `packing.Water` as plain tuples."""
     masses, hydrostatics, fins, propeller, damping, contact = vehicle
     M_RB, M_A, M_inv, munk_moments = masses
     rho_kg_m3, seafloor_depth_m, current_depths_m, current_ned_m_s, still_water = water
+    R_nb, nu_r_buffer, vc_dot_body, vc_ned, dvc_dz, vc_body, C, h = work
     depth_m, q_nb, nu = x[2], x[3:7], x[7:13]
     v_body, omega = nu[:3], nu[3:]
-    R_nb = R_nb_of(q_nb)
-    vel_ned = matvec(R_nb, v_body)
+    R_nb_into(R_nb, q_nb)
+    vel_ned = x_dot[:3]
+    matvec_into(vel_ned, R_nb, v_body)
 
     # the water-relative velocity ν_r and the current's rate of change seen in the body (physics.md §10)
     if still_water:  # v_c = 0 everywhere: ν_r = ν and v̇_c = 0 exactly, without the arithmetic on zeros
-        nu_r, vc_dot_body = nu, np.zeros(3)
+        nu_r = nu
+        for i in range(3):
+            vc_dot_body[i] = 0.0
     else:
-        vc_ned, dvc_dz = current_at(current_depths_m, current_ned_m_s, depth_m)
-        vc_body = matvec(R_nb.T, vc_ned)
-        nu_r = nu.copy()
-        nu_r[:3] -= vc_body
-        vc_dot_body = -cross(omega, vc_body) + matvec(R_nb.T, dvc_dz * vel_ned[2])
+        current_into(vc_ned, dvc_dz, current_depths_m, current_ned_m_s, depth_m)
+        matvec_into(vc_body, R_nb.T, vc_ned)
+        nu_r = nu_r_buffer
+        for i in range(6):
+            nu_r[i] = nu[i]
+        for i in range(3):
+            nu_r[i] -= vc_body[i]
+        w = cross(omega, vc_body)
+        vz = vel_ned[2]
+        dvc_dt = (dvc_dz[0] * vz, dvc_dz[1] * vz, dvc_dz[2] * vz)
+        for i in range(3):
+            vc_dot_body[i] = -w[i] + row_dot(R_nb.T, i, dvc_dt)
 
-    tau = np.empty((7, 6))
-    tau[0] = tau_hydrostatics(R_nb, depth_m, *hydrostatics)
-    tau[1] = tau_fins(nu_r, u[1:5], rho_kg_m3, R_nb, depth_m, *fins)
-    tau[2] = tau_prop(u[0], nu_r[0], *propeller)
-    tau[3] = tau_damping(nu_r, *damping)
-    tau[4] = tau_coriolis(nu, nu_r, vc_dot_body, M_RB, M_A, munk_moments)
-    tau[5] = tau_contact(R_nb, depth_m, vel_ned, seafloor_depth_m, *contact)
-    tau[6] = tau[0] + tau[1] + tau[2] + tau[3] + tau[4] + tau[5]
+    tau_hydrostatics(tau[0], R_nb, depth_m, *hydrostatics)
+    tau_fins(tau[1], nu_r, u[1:5], rho_kg_m3, R_nb, depth_m, *fins)
+    tau_prop(tau[2], u[0], nu_r[0], *propeller)
+    tau_damping(tau[3], nu_r, *damping)
+    tau_coriolis(tau[4], C, h, nu, nu_r, vc_dot_body, M_RB, M_A, munk_moments)
+    tau_contact(tau[5], R_nb, depth_m, vel_ned, seafloor_depth_m, *contact)
+    for j in range(6):
+        tau[6, j] = tau[0, j] + tau[1, j] + tau[2, j] + tau[3, j] + tau[4, j] + tau[5, j]
 
-    x_dot = np.empty(13)
-    x_dot[:3] = vel_ned
-    x_dot[3:7] = q_dot_of(q_nb, omega)
-    x_dot[7:] = matvec(M_inv, tau[6])  # ν̇ = (M_RB + M_A)⁻¹ Σ τ
+    q_dot_into(x_dot[3:7], q_nb, omega)
+    matvec_into(x_dot[7:], M_inv, tau[6])  # ν̇ = (M_RB + M_A)⁻¹ Σ τ
+
+
+@njit(cache=True)
+def equations_of_motion(x: np.ndarray, u: np.ndarray, vehicle: tuple, water: tuple) -> tuple[np.ndarray, np.ndarray]:
+    """(ẋ (13,), τ (7, 6)): `equations_of_motion_into` into new arrays."""
+    x_dot, tau = np.empty(13), np.empty((7, 6))
+    equations_of_motion_into(x_dot, tau, eom_workspace(), x, u, vehicle, water)
     return x_dot, tau
+
+
+@njit(cache=True)
+def rk4_workspace() -> tuple:
+    """Scratch for `rk4_into`: the `eom_workspace`, the stage state (13,), k2, k3, k4 (13,) and the
+    later stages' τ (7, 6)."""
+    return eom_workspace(), np.empty(13), np.empty(13), np.empty(13), np.empty(13), np.empty((7, 6))
+
+
+@njit(cache=True)
+def rk4_into(x_next: np.ndarray, k1: np.ndarray, tau1: np.ndarray, work: tuple, x: np.ndarray, u: np.ndarray,
+             h: float, vehicle: tuple, water: tuple) -> None:
+    """x_next = one RK4 step from x over h with u held, q_nb renormalised after it; k1, tau1 = the
+    first stage's ẋ and τ. ``work`` from `rk4_workspace`; no heap allocation.
+
+    The arithmetic of `integrators.rk4_step` over `equations_of_motion` (the same operations in the
+    same order; tests/physics/test_kernels.py checks it against `rk4_step` over `derivatives`)."""
+    eom, x_stage, k2, k3, k4, tau_stage = work
+    n = len(x)
+    equations_of_motion_into(k1, tau1, eom, x, u, vehicle, water)
+    for i in range(n):
+        x_stage[i] = x[i] + (0.5 * h) * k1[i]
+    equations_of_motion_into(k2, tau_stage, eom, x_stage, u, vehicle, water)
+    for i in range(n):
+        x_stage[i] = x[i] + (0.5 * h) * k2[i]
+    equations_of_motion_into(k3, tau_stage, eom, x_stage, u, vehicle, water)
+    for i in range(n):
+        x_stage[i] = x[i] + h * k3[i]
+    equations_of_motion_into(k4, tau_stage, eom, x_stage, u, vehicle, water)
+    for i in range(n):
+        x_next[i] = x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+    q_norm = np.sqrt(dot(x_next[3:7], x_next[3:7]))
+    for i in range(3, 7):
+        x_next[i] /= q_norm
 
 
 @njit(cache=True)
 def rk4_kernel(x: np.ndarray, u: np.ndarray, h: float, vehicle: tuple,
                water: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """One RK4 step over h with u held, q_nb renormalised after it; also the first stage's ẋ and τ.
-
-    The arithmetic of `integrators.rk4_step` over `equations_of_motion` (the same operations in the
-    same order; tests/physics/test_kernels.py checks it against `rk4_step` over `derivatives`)."""
-    k1, tau1 = equations_of_motion(x, u, vehicle, water)
-    k2 = equations_of_motion(x + (0.5 * h) * k1, u, vehicle, water)[0]
-    k3 = equations_of_motion(x + (0.5 * h) * k2, u, vehicle, water)[0]
-    k4 = equations_of_motion(x + h * k3, u, vehicle, water)[0]
-    x_next = x + (h / 6.0) * (k1 + 2.0 * k2 + 2.0 * k3 + k4)
-    x_next[3:7] /= np.sqrt(dot(x_next[3:7], x_next[3:7]))
+    """(x_next, k1, τ1) of `rk4_into`, in new arrays."""
+    x_next, k1, tau1 = np.empty(13), np.empty(13), np.empty((7, 6))
+    rk4_into(x_next, k1, tau1, rk4_workspace(), x, u, h, vehicle, water)
     return x_next, k1, tau1
 
 
 @njit(cache=True)
 def specific_force(x: np.ndarray, x_dot: np.ndarray, g_m_s2: float) -> np.ndarray:
     """v̇ + ω × v − R_nbᵀ g e₃ (m/s², body FRD): see `dynamics.specific_force_body`."""
-    return x_dot[7:10] + cross(x[10:13], x[7:10]) - g_m_s2 * R_nb_of(x[3:7])[2]
+    w_x_v = cross(x[10:13], x[7:10])
+    R_nb = R_nb_of(x[3:7])
+    f = np.empty(3)
+    for i in range(3):
+        f[i] = x_dot[7 + i] + w_x_v[i] - g_m_s2 * R_nb[2, i]
+    return f
 
 
 @njit(cache=True)
@@ -441,14 +564,14 @@ def saturating_round(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.n
 
 # --- actuators (sitl/plant/actuators.py) and the open-loop trajectory (§4.3) -------------------
 
-@njit(cache=True)
-def actuator_kernel(applied: np.ndarray, commanded: np.ndarray, h: float, limits: np.ndarray,
-                    rate_limits: np.ndarray, time_constants_s: np.ndarray) -> np.ndarray:
-    """Applied actuators after h s following ``commanded``, per channel: the command clipped to
-    ±limit, a first-order lag exact over h (``a = 1 − e^(−h/τ)``, τ = 0 an ideal servo), the
-    change limited to ±rate·h, the result clipped; see `actuators.actuator_step`. numba's ``min`` and
-    ``max`` answer as Python's do for NaN, ±inf and ±0 (tests/physics/test_trajectory.py)."""
-    out = np.empty(len(applied))
+@njit(cache=True, inline="always")
+def actuator_into(out: np.ndarray, applied: np.ndarray, commanded: np.ndarray, h: float, limits: np.ndarray,
+                  rate_limits: np.ndarray, time_constants_s: np.ndarray) -> None:
+    """out = the applied actuators after h s following ``commanded``, per channel (out may be
+    ``applied``): the command clipped to ±limit, a first-order lag exact over h
+    (``a = 1 − e^(−h/τ)``, τ = 0 an ideal servo), the change limited to ±rate·h, the result
+    clipped; see `actuators.actuator_step`. numba's ``min`` and ``max`` answer as Python's do for
+    NaN, ±inf and ±0 (tests/physics/test_trajectory.py)."""
     for i in range(len(applied)):
         y, lim, tau = applied[i], limits[i], time_constants_s[i]
         c = min(max(commanded[i], -lim), lim)
@@ -457,7 +580,24 @@ def actuator_kernel(applied: np.ndarray, commanded: np.ndarray, h: float, limits
         dmax = rate_limits[i] * h
         delta = max(-dmax, min(dmax, delta))
         out[i] = min(max(y + delta, -lim), lim)
+
+
+@njit(cache=True)
+def actuator_kernel(applied: np.ndarray, commanded: np.ndarray, h: float, limits: np.ndarray,
+                    rate_limits: np.ndarray, time_constants_s: np.ndarray) -> np.ndarray:
+    """`actuator_into`, into a new array."""
+    out = np.empty(len(applied))
+    actuator_into(out, applied, commanded, h, limits, rate_limits, time_constants_s)
     return out
+
+
+@njit(cache=True, inline="always")
+def all_finite(a: np.ndarray) -> bool:
+    """Every element of a is finite (compiled, without np.isfinite's temporary array)."""
+    for v in a:
+        if not math.isfinite(v):
+            return False
+    return True
 
 
 @njit(cache=True)
@@ -465,29 +605,29 @@ def trajectory_kernel(x0: np.ndarray, u0: np.ndarray, u_cmd: np.ndarray, h: floa
                       limits: np.ndarray, rate_limits: np.ndarray,
                       time_constants_s: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The open loop over ``len(u_cmd) − 1`` steps of h: record k (0..N) follows u_cmd[k] with the
-    actuators from the last applied u (u0 before record 0), then takes an RK4 step (`rk4_kernel`)
-    from x_k, or, at k = N, only evaluates `equations_of_motion`. Returns (records, x (N+1, 13),
+    actuators from the last applied u (u0 before record 0), then takes an RK4 step (`rk4_into`)
+    from x_k, or, at k = N, only evaluates `equations_of_motion_into`. Returns (records, x (N+1, 13),
     u applied (N+1, 5), ẋ (N+1, 13) and τ (N+1, 7, 6) of each record's first stage); stops after
-    record k, without keeping x_{k+1}, when x_{k+1} is not finite (``records`` = k + 1)."""
+    record k, without keeping x_{k+1}, when x_{k+1} is not finite (``records`` = k + 1). One
+    workspace for the whole loop: no heap allocation per step."""
     n = len(u_cmd) - 1
     xs = np.empty((n + 1, 13))
     us = np.empty((n + 1, len(u0)))
     x_dots = np.empty((n + 1, 13))
     taus = np.empty((n + 1, 7, 6))
-    x, applied = x0.copy(), u0.copy()
+    work = rk4_workspace()
+    x, x_next, applied = x0.copy(), np.empty(13), u0.copy()
     for k in range(n + 1):
-        applied = actuator_kernel(applied, u_cmd[k], h, limits, rate_limits, time_constants_s)
+        actuator_into(applied, applied, u_cmd[k], h, limits, rate_limits, time_constants_s)
         xs[k] = x
         us[k] = applied
         if k == n:
-            x_dot, tau = equations_of_motion(x, applied, vehicle, water)
-            x_dots[k], taus[k] = x_dot, tau
+            equations_of_motion_into(x_dots[k], taus[k], work[0], x, applied, vehicle, water)
             break
-        x_next, x_dot, tau = rk4_kernel(x, applied, h, vehicle, water)
-        x_dots[k], taus[k] = x_dot, tau
-        if not np.all(np.isfinite(x_next)):
+        rk4_into(x_next, x_dots[k], taus[k], work, x, applied, h, vehicle, water)
+        if not all_finite(x_next):
             return k + 1, xs, us, x_dots, taus
-        x = x_next
+        x, x_next = x_next, x
     return n + 1, xs, us, x_dots, taus
 
 

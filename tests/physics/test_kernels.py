@@ -105,9 +105,9 @@ def test_the_cache_forgets_dead_objects(etv):
 
 
 @pytest.mark.parametrize("group,kernel,skip", [
-    (packing.Hydrostatics, forces.tau_hydrostatics, 2), (packing.Fins, forces.tau_fins, 5),
-    (packing.Propeller, forces.tau_prop, 2), (packing.Damping, forces.tau_damping, 1),
-    (packing.Contact, forces.tau_contact, 4)])
+    (packing.Hydrostatics, forces.tau_hydrostatics, 3), (packing.Fins, forces.tau_fins, 6),
+    (packing.Propeller, forces.tau_prop, 3), (packing.Damping, forces.tau_damping, 2),
+    (packing.Contact, forces.tau_contact, 5)])
 def test_each_group_tuple_is_its_kernels_trailing_arguments(group, kernel, skip):
     """The kernels are called as ``tau_x(…, *group)``: the fields must be the parameters, in order."""
     params = list(inspect.signature(kernel.py_func).parameters)
