@@ -241,12 +241,12 @@ def tau_fins(tau: np.ndarray, nu_r: np.ndarray, delta_rad: np.ndarray, rho_kg_m3
              cd: np.ndarray, local_inflow: bool, paper_lift: bool) -> None:
     """τ (6,) = τ_fins = Σᵢ [F_i; r_i × F_i] (paper §3.2, Eq. 7-8); the options are described at
     `forces.fin_forces`."""
-    v_r, omega = nu_r[:3], nu_r[3:]
-    k = R_nb[2]
+    v_r, omega = (nu_r[0], nu_r[1], nu_r[2]), (nu_r[3], nu_r[4], nu_r[5])
+    k = (R_nb[2, 0], R_nb[2, 1], R_nb[2, 2])
     for j in range(6):
         tau[j] = 0.0
     for i in range(len(delta_rad)):
-        r, n = r_fin[i], n_fin[i]
+        r, n = (r_fin[i, 0], r_fin[i, 1], r_fin[i, 2]), (n_fin[i, 0], n_fin[i, 1], n_fin[i, 2])
         if local_inflow:
             w = cross(omega, r)
             v_fin = (v_r[0] + w[0], v_r[1] + w[1], v_r[2] + w[2])  # water velocity at the fin's centre of pressure
@@ -421,7 +421,7 @@ def eom_workspace() -> tuple:
             np.empty((6, 6)), np.empty(6))
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def equations_of_motion_into(x_dot: np.ndarray, tau: np.ndarray, work: tuple, x: np.ndarray, u: np.ndarray,
                              vehicle: tuple, water: tuple) -> None:
     """x_dot (13,) = ẋ and tau (7, 6) = the wrenches of `FORCE_GROUPS` in order (the last row their
@@ -432,24 +432,22 @@ def equations_of_motion_into(x_dot: np.ndarray, tau: np.ndarray, work: tuple, x:
     masses, hydrostatics, fins, propeller, damping, contact = vehicle
     M_RB, M_A, M_inv, munk_moments = masses
     rho_kg_m3, seafloor_depth_m, current_depths_m, current_ned_m_s, still_water = water
-    R_nb, nu_r_buffer, vc_dot_body, vc_ned, dvc_dz, vc_body, C, h = work
+    R_nb, nu_r, vc_dot_body, vc_ned, dvc_dz, vc_body, C, h = work
     depth_m, q_nb, nu = x[2], x[3:7], x[7:13]
     v_body, omega = nu[:3], nu[3:]
     R_nb_into(R_nb, q_nb)
     vel_ned = x_dot[:3]
     matvec_into(vel_ned, R_nb, v_body)
 
-    # the water-relative velocity ν_r and the current's rate of change seen in the body (physics.md §10)
-    if still_water:  # v_c = 0 everywhere: ν_r = ν and v̇_c = 0 exactly, without the arithmetic on zeros
-        nu_r = nu
-        for i in range(3):
-            vc_dot_body[i] = 0.0
-    else:
+    # the water-relative velocity ν_r and the current's rate of change seen in the body (physics.md §10);
+    # in still water (v_c = 0 everywhere) ν_r = ν and v̇_c = 0 exactly, without the arithmetic on zeros
+    for i in range(6):
+        nu_r[i] = nu[i]
+    for i in range(3):
+        vc_dot_body[i] = 0.0
+    if not still_water:
         current_into(vc_ned, dvc_dz, current_depths_m, current_ned_m_s, depth_m)
         matvec_into(vc_body, R_nb.T, vc_ned)
-        nu_r = nu_r_buffer
-        for i in range(6):
-            nu_r[i] = nu[i]
         for i in range(3):
             nu_r[i] -= vc_body[i]
         w = cross(omega, vc_body)
@@ -606,10 +604,10 @@ def trajectory_kernel(x0: np.ndarray, u0: np.ndarray, u_cmd: np.ndarray, h: floa
                       time_constants_s: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """The open loop over ``len(u_cmd) − 1`` steps of h: record k (0..N) follows u_cmd[k] with the
     actuators from the last applied u (u0 before record 0), then takes an RK4 step (`rk4_into`)
-    from x_k, or, at k = N, only evaluates `equations_of_motion_into`. Returns (records, x (N+1, 13),
+    from x_k, or, at k = N, only evaluates `equations_of_motion`. Returns (records, x (N+1, 13),
     u applied (N+1, 5), ẋ (N+1, 13) and τ (N+1, 7, 6) of each record's first stage); stops after
     record k, without keeping x_{k+1}, when x_{k+1} is not finite (``records`` = k + 1). One
-    workspace for the whole loop: no heap allocation per step."""
+    workspace for the whole loop: no heap allocation per step (the last record's few aside)."""
     n = len(u_cmd) - 1
     xs = np.empty((n + 1, 13))
     us = np.empty((n + 1, len(u0)))
@@ -622,7 +620,7 @@ def trajectory_kernel(x0: np.ndarray, u0: np.ndarray, u_cmd: np.ndarray, h: floa
         xs[k] = x
         us[k] = applied
         if k == n:
-            equations_of_motion_into(x_dots[k], taus[k], work[0], x, applied, vehicle, water)
+            x_dots[k], taus[k] = equations_of_motion(x, applied, vehicle, water)
             break
         rk4_into(x_next, x_dots[k], taus[k], work, x, applied, h, vehicle, water)
         if not all_finite(x_next):
