@@ -30,6 +30,8 @@ import numpy as np
 from numba import njit, prange
 from numba.extending import register_jitable
 
+Vector = np.ndarray | tuple[float, ...]  # a 1-D array or a tuple of floats (3-vectors kept on the stack)
+
 FIN_TABLE_STEP_RAD = math.radians(0.05)  # resolution of the resampled fin tables (params.resampled_fin_tables)
 # a fin's lift fades from full to zero as its centre of pressure rises through ±5 cm of the surface
 FIN_SURFACE_BAND_M = 0.05
@@ -40,7 +42,7 @@ FIN_SURFACE_BAND_M = 0.05
 # the same arithmetic, without a call and its reference counting per small array (≈ 20 % of a step).
 
 @njit(cache=True, inline="always")
-def cross(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
+def cross(a: Vector, b: Vector) -> tuple[float, float, float]:
     """a × b for 3-vectors (arrays or 3-tuples), as a 3-tuple (compiled; the kernels' cross product)."""
     return (a[1] * b[2] - a[2] * b[1],
             a[2] * b[0] - a[0] * b[2],
@@ -48,7 +50,7 @@ def cross(a: np.ndarray, b: np.ndarray) -> tuple[float, float, float]:
 
 
 @njit(cache=True, inline="always")
-def add_wrench(tau: np.ndarray, r: np.ndarray, F: np.ndarray) -> None:
+def add_wrench(tau: np.ndarray, r: Vector, F: Vector) -> None:
     """τ += [F; r × F]: the wrench about the origin of a force F acting at r (in place)."""
     tau[0] += F[0]
     tau[1] += F[1]
@@ -59,7 +61,7 @@ def add_wrench(tau: np.ndarray, r: np.ndarray, F: np.ndarray) -> None:
 
 
 @njit(cache=True, inline="always")
-def dot(a: np.ndarray, b: np.ndarray) -> float:
+def dot(a: Vector, b: Vector) -> float:
     """a·b summed left to right (compiled; no BLAS)."""
     s = 0.0
     for i in range(len(a)):
@@ -68,7 +70,7 @@ def dot(a: np.ndarray, b: np.ndarray) -> float:
 
 
 @njit(cache=True, inline="always")
-def row_dot(A: np.ndarray, i: int, x: np.ndarray) -> float:
+def row_dot(A: np.ndarray, i: int, x: Vector) -> float:
     """(A·x)ᵢ = Σⱼ A[i, j]·x[j] over the len(x) first columns, summed left to right (compiled)."""
     s = 0.0
     for j in range(len(x)):
@@ -77,7 +79,7 @@ def row_dot(A: np.ndarray, i: int, x: np.ndarray) -> float:
 
 
 @njit(cache=True, inline="always")
-def matvec_into(out: np.ndarray, A: np.ndarray, x: np.ndarray) -> None:
+def matvec_into(out: np.ndarray, A: np.ndarray, x: Vector) -> None:
     """out = A·x, each row summed left to right (compiled; no BLAS, so the same bits on every machine)."""
     for i in range(A.shape[0]):
         out[i] = row_dot(A, i, x)
