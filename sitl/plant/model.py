@@ -481,9 +481,9 @@ def equations_of_motion(x: np.ndarray, u: np.ndarray, vehicle: tuple, water: tup
 
 @njit(cache=True)
 def rk4_workspace() -> tuple:
-    """Scratch for `rk4_into`: the `eom_workspace`, the stage state (13,), k2, k3, k4 (13,) and the
-    later stages' τ (7, 6)."""
-    return eom_workspace(), np.empty(13), np.empty(13), np.empty(13), np.empty(13), np.empty((7, 6))
+    """Scratch for `rk4_into`: the `eom_workspace`, the stage state (13,), the stages' ẋ k1…k4
+    (4, 13) and τ (4, 7, 6)."""
+    return eom_workspace(), np.empty(13), np.empty((4, 13)), np.empty((4, 7, 6))
 
 
 @njit(cache=True)
@@ -494,20 +494,22 @@ def rk4_into(x_next: np.ndarray, k1: np.ndarray, tau1: np.ndarray, work: tuple, 
 
     The arithmetic of `integrators.rk4_step` over `equations_of_motion` (the same operations in the
     same order; tests/physics/test_kernels.py checks it against `rk4_step` over `derivatives`)."""
-    eom, x_stage, k2, k3, k4, tau_stage = work
+    eom, x_stage, k, tau_stage = work
     n = len(x)
-    equations_of_motion_into(k1, tau1, eom, x, u, vehicle, water)
     for i in range(n):
-        x_stage[i] = x[i] + (0.5 * h) * k1[i]
-    equations_of_motion_into(k2, tau_stage, eom, x_stage, u, vehicle, water)
+        x_stage[i] = x[i]
+    for stage in range(4):  # a loop, so that the equations of motion are inlined once
+        equations_of_motion_into(k[stage], tau_stage[stage], eom, x_stage, u, vehicle, water)
+        if stage < 3:       # the next stage at x + (h/2)·k1, x + (h/2)·k2, x + h·k3
+            c = h if stage == 2 else 0.5 * h
+            for i in range(n):
+                x_stage[i] = x[i] + c * k[stage, i]
     for i in range(n):
-        x_stage[i] = x[i] + (0.5 * h) * k2[i]
-    equations_of_motion_into(k3, tau_stage, eom, x_stage, u, vehicle, water)
-    for i in range(n):
-        x_stage[i] = x[i] + h * k3[i]
-    equations_of_motion_into(k4, tau_stage, eom, x_stage, u, vehicle, water)
-    for i in range(n):
-        x_next[i] = x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i])
+        x_next[i] = x[i] + (h / 6.0) * (k[0, i] + 2.0 * k[1, i] + 2.0 * k[2, i] + k[3, i])
+        k1[i] = k[0, i]
+    for g in range(7):
+        for j in range(6):
+            tau1[g, j] = tau_stage[0, g, j]
     q_norm = np.sqrt(dot(x_next[3:7], x_next[3:7]))
     for i in range(3, 7):
         x_next[i] /= q_norm
