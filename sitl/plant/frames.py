@@ -15,7 +15,7 @@ from typing import Any, cast
 
 import numpy as np
 
-from sitl.plant.model import R_nb_of, q_dot_of, skew
+from sitl.plant.model import R_nb_of, R_nb_rows, q_dot_of, skew
 
 
 def rotation_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.ndarray:
@@ -49,13 +49,12 @@ def quat_from_euler(roll_rad: float, pitch_rad: float, yaw_rad: float) -> np.nda
 
 def rotation_from_quat(q: np.ndarray) -> np.ndarray:
     """R_nb from a quaternion q_nb (w, x, y, z); q need not be exactly unit (it is normalised).
-    Quaternions (..., 4) give (..., 3, 3), each the one kernel's (`R_nb_of`), called per row:
-    the kernels live in `sitl.plant.model` alone."""
+    Quaternions (..., 4) give (..., 3, 3), each row's the same arithmetic (`model.R_nb_into`)."""
     q = np.asarray(q, dtype=float)
     if q.ndim == 1:
         return R_nb_of(q)
     rows = np.ascontiguousarray(q.reshape(-1, 4))
-    return np.array([R_nb_of(qi) for qi in rows]).reshape(*q.shape[:-1], 3, 3)
+    return R_nb_rows(rows).reshape(*q.shape[:-1], 3, 3)
 
 
 _Four = tuple[Any, Any, Any, Any]

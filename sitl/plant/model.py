@@ -135,6 +135,15 @@ def R_nb_of(q_nb: np.ndarray) -> np.ndarray:
     return R
 
 
+@njit(cache=True)
+def R_nb_rows(q_nb: np.ndarray) -> np.ndarray:
+    """R_nb of each quaternion row of q_nb (n, 4), as (n, 3, 3) (compiled; `R_nb_into` per row)."""
+    R = np.empty((q_nb.shape[0], 3, 3))
+    for i in range(q_nb.shape[0]):
+        R_nb_into(R[i], q_nb[i])
+    return R
+
+
 @njit(cache=True, inline="always")
 def q_dot_into(q_dot: np.ndarray, q_nb: np.ndarray, omega_body: np.ndarray) -> None:
     """q̇ = ½ q ⊗ (0, ω) into q_dot (4,) (compiled)."""
