@@ -30,24 +30,17 @@ import base64
 import os
 import resource
 import secrets
-import socket
 import subprocess
 import sys
 import time
 from pathlib import Path
 
+from sitl.harness.launcher import free_udp_port
+
 PY = sys.executable
 AP_ARGS = ["--auto-arm", "--max-rpm", "2200.0", "--fin-max-deg", "14.999999999999998"]   # etv, as the launcher
 GCS_DEFAULT = ["--gcs", "udpout:127.0.0.1:14550", "--gcs", "udpout:127.0.0.1:14540"]
 MARK = "AUTOPILOT-LOOP"
-
-
-def _free_port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    port = s.getsockname()[1]
-    s.close()
-    return port
 
 
 def _cpu(ru: resource.struct_rusage) -> float:
@@ -62,7 +55,7 @@ def run_trees(trees: list[Path], repeats: int, gcs: str, mission: str, unsigned:
                 env.pop("AUV_SITL_HIL_KEY", None)
             else:
                 env["AUV_SITL_HIL_KEY"] = secrets.token_hex(16)
-            hil = f"udp:127.0.0.1:{_free_port()}"
+            hil = f"udp:127.0.0.1:{free_udp_port()}"
             sim = [PY, "-m", "sitl", "--vehicle", "etv", "--hil", hil, "--dt", "0.1", "--duration", "490.0",
                    "--log", log, "--seed", "0", "--noise", "on", "--quiet"]
             ap = [PY, __file__, "--child", "--hil", hil, "--mission", str(tree / mission), *AP_ARGS,

@@ -5,19 +5,12 @@ with the adaptive resend timeout is "impaired" against "proxy" (docs/robustness.
 
     python bench/bench_loss.py
 """
-import socket
 import subprocess
 import sys
 
+from sitl.harness.launcher import free_udp_port
+
 PY = sys.executable
-
-
-def port() -> int:
-    s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    s.bind(("127.0.0.1", 0))
-    p = s.getsockname()[1]
-    s.close()
-    return p
 
 
 IMPAIRMENT = {"proxy": ["--drop", "0", "--dup", "0", "--reorder", "0"],
@@ -26,13 +19,13 @@ IMPAIRMENT = {"proxy": ["--drop", "0", "--dup", "0", "--reorder", "0"],
 
 def run(mode: str) -> list[str]:
     """The simulator's summary lines (steps and wall time; link counters)."""
-    sp = port()
+    sp = free_udp_port()
     sim = subprocess.Popen([PY, "-m", "sitl", "--hil", f"udp:127.0.0.1:{sp}", "--duration", "250",
                             "--log", f"/tmp/bench_loss_{mode}.mcap"],
                            stdout=subprocess.PIPE, stderr=subprocess.DEVNULL, text=True)
     ap_port, proxy = sp, None
     if mode in IMPAIRMENT:
-        ap_port = port()
+        ap_port = free_udp_port()
         proxy = subprocess.Popen([PY, "-m", "sitl.sim.chaos", "--listen", f"udp:127.0.0.1:{ap_port}",
                                   "--to", f"udp:127.0.0.1:{sp}", *IMPAIRMENT[mode], "--seed", "1"],
                                  stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
