@@ -57,28 +57,34 @@ def rotation_from_quat(q: np.ndarray) -> np.ndarray:
     return R_nb_rows(rows).reshape(*q.shape[:-1], 3, 3)
 
 
-_Four = tuple[Any, Any, Any, Any]
-
-
 def euler_from_quat(q: np.ndarray) -> np.ndarray:
-    """(roll, pitch, yaw) in rad from q_nb; yaw in (−π, π], pitch clipped to [−π/2, π/2].
-    Quaternions (..., 4) give (..., 3): the same arithmetic, and libm's atan2 and asin through
-    `math` for every element, so each row has the bits of its own call on any CPU (numpy's
-    SIMD transcendentals need not)."""
+    """(roll, pitch, yaw) in rad from q_nb; yaw in (−π, π], pitch clipped to [−π/2, π/2]; a NaN
+    quaternion gives NaN angles. Quaternions (..., 4) give (..., 3): the same arithmetic, and
+    libm's atan2 and asin through `math` for every element, so each row has the bits of its own
+    call on any CPU (numpy's SIMD transcendentals need not)."""
     q = np.asarray(q, dtype=float)
     if q.ndim == 1:
         w, x, y, z = q.tolist()
-        atan2, asin, low, high = cast(_Four, (math.atan2, math.asin, max, min))
+        atan2, asin, clip = cast(tuple[Any, Any, Any], (math.atan2, math.asin, _clip_unit))
     else:
         w, x, y, z = np.moveaxis(q, -1, 0)
-        atan2, asin, low, high = cast(_Four, (_atan2_rows, _asin_rows, np.fmax, np.fmin))   # NaN as min, max
+        atan2, asin, clip = cast(tuple[Any, Any, Any], (_atan2_rows, _asin_rows, _clip_unit_rows))
     n = w * w + x * x + y * y + z * z
     roll = atan2(2.0 * (w * x + y * z), n - 2.0 * (x * x + y * y))
-    pitch = asin(low(-1.0, high(1.0, 2.0 * (w * y - z * x) / n)))
+    pitch = asin(clip(2.0 * (w * y - z * x) / n))
     yaw = atan2(2.0 * (w * z + x * y), n - 2.0 * (y * y + z * z))
     if q.ndim == 1:
         return np.array([roll, pitch, yaw])
     return np.stack([roll, pitch, yaw], axis=-1)
+
+
+def _clip_unit(v: float) -> float:
+    """v clipped to [−1, 1] (round-off can push sin θ past ±1); NaN stays NaN."""
+    return v if v != v else max(-1.0, min(1.0, v))
+
+
+def _clip_unit_rows(v: np.ndarray) -> np.ndarray:
+    return np.clip(v, -1.0, 1.0)   # NaN stays NaN, as in `_clip_unit`
 
 
 _ATAN2 = np.frompyfunc(math.atan2, 2, 1)

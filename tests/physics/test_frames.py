@@ -94,7 +94,7 @@ def test_state_functions_of_an_array_are_each_rows_own_call_bit_for_bit(etv, env
     odd = x[:4].copy()
     odd[0, 3:7] = (0.5, 0.5, 0.5, 0.5)            # pitch argument beyond ±1 before the clip: ±90°
     odd[1, 3:7] = (0.5, -0.5, 0.5, 0.5)
-    odd[2, 3:7] = np.nan                          # NaN: the scalar min/max send pitch to +90°
+    odd[2, 3:7] = np.nan                          # NaN: NaN angles
     odd[3, 3:7] = (0.0, 0.0, 0.0, -1.0)           # -0.0 and exact zeros
     x = np.concatenate([x, odd])
     for f in (state.euler_rad, state.vel_ned, state.R_nb):
@@ -113,3 +113,12 @@ def test_geodetic_of_many_positions_is_each_ones_own_call_bit_for_bit(etv, env):
     rows = np.array([env.ned_to_geodetic(p) for p in pos])
     assert np.column_stack(env.ned_to_geodetic(pos, rows=True)).tobytes() == rows.tobytes()
     assert all(type(v) is float for v in env.ned_to_geodetic(pos[5]))
+
+
+def test_a_nan_quaternion_has_nan_angles_not_a_clipped_pitch():
+    q = np.array([np.nan, 0.0, 0.0, 1.0])
+    assert np.isnan(frames.euler_from_quat(q)).all()
+    assert np.isnan(frames.euler_from_quat(np.stack([q, q]))).all()
+    # the clip still catches round-off: a quaternion a hair past the pole gives exactly ±90°
+    tilted = np.array([np.sqrt(0.5), 0.0, np.sqrt(0.5) * (1 + 1e-16), 0.0])
+    assert frames.euler_from_quat(tilted)[1] == pytest.approx(np.pi / 2)
