@@ -619,6 +619,12 @@ class RunLog:
             step, t_s, fields = args
             self._put_status(step, t_s, fields, data)
 
+    def sync(self) -> None:
+        """Wait until every call so far is written (by the writer thread, when there is one); the
+        open chunk closes only when its flush is due, as it would have without the wait."""
+        if not self._closed:
+            self._drain()
+
     def flush(self) -> None:
         """Write the queued steps, close the open chunk and flush the file (bounded crash loss)."""
         if self._closed:

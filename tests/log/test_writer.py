@@ -6,7 +6,6 @@ import base64
 import io
 import json
 import math
-import time
 from pathlib import Path
 
 import numpy as np
@@ -184,10 +183,8 @@ def test_periodic_flush_with_injected_clock(tmp_path: Path) -> None:
     assert _complete_chunks(buf.getvalue(), tmp_path) == (0, 0)  # 1.9 s of wall time: nothing closed yet
     now[0] += 2.01
     log.log_state(20, 2.0, x, np.zeros(6), (0, 0, 0), 0.0, 47.6, -122.3, np.zeros(3))
-    deadline = time.monotonic() + 30.0      # the log's writer thread writes the block and closes the chunk
-    while (chunks_messages := _complete_chunks(buf.getvalue(), tmp_path))[0] == 0 and time.monotonic() < deadline:
-        time.sleep(0.01)
-    chunks, messages = chunks_messages
+    log.sync()                              # the log's writer thread has written the block and closed the chunk
+    chunks, messages = _complete_chunks(buf.getvalue(), tmp_path)
     assert chunks == 1
     assert messages >= 2 * 20  # every /sim/state and /tf of steps 0..19 is on disk
     log.close({})
