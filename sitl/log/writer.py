@@ -681,15 +681,18 @@ class RunLog:
                       depth_lat_lon: list[float]) -> None:
         """An encoded /sim/state, its report columns, /tf and (each new second) the track."""
         ns = sim_time_ns(t_s)
-        self._write("/sim/state", ns, data)
-        self._columns.add_state(step, t_s, depth_lat_lon[0], *euler)
-        self._log_viz(ns, xs, euler[2], depth_lat_lon)
-        self._steps_since_flush += 1
+        if self._write_state(step, ns, t_s, data, self._tf.encode(ns, xs), euler, depth_lat_lon[0]):
+            self._log_second(ns, xs, euler[2], depth_lat_lon)
 
-    def _log_viz(self, ns: int, xs: list[float], yaw: float, depth_lat_lon: list[float]) -> None:
-        self._write("/tf", ns, self._tf.encode(ns, xs))
-        if ns // NS_PER_S != self._last_second:
-            self._log_second(ns, xs, yaw, depth_lat_lon)
+    def _write_state(self, step: int, ns: int, t_s: float, data: bytes, tf: bytes, euler: Sequence[float],
+                     depth_m: float) -> bool:
+        """/sim/state and /tf (encoded), the report columns; True when the state begins a new
+        simulated second (then `_log_second` is due, before the step's other records)."""
+        self._write("/sim/state", ns, data)
+        self._columns.add_state(step, t_s, depth_m, *euler)
+        self._write("/tf", ns, tf)
+        self._steps_since_flush += 1
+        return ns // NS_PER_S != self._last_second
 
     def _log_second(self, ns: int, xs: list[float], yaw: float, depth_lat_lon: list[float]) -> None:
         """The first state of a new simulated second: /viz/track, the bodies every
@@ -788,15 +791,8 @@ class RunLog:
         xf = np.asarray(x, dtype=float)
         euler, depths, times = np.asarray(euler_rad, dtype=float).tolist(), depth_lat_lon[:, 0].tolist(), t.tolist()
         stamps_ns = np.rint(t * 1e9).astype(np.int64)            # sim_time_ns of each: round() is rint
-        stamps, seconds = stamps_ns.tolist(), (stamps_ns // NS_PER_S).tolist()
+        stamps = stamps_ns.tolist()
         tf_data = self._tf.encode_rows(stamps_ns, xf)
-        if self._closed:
-            raise RuntimeError(f"{self.path}: log already closed")
-        # `_state_record`, `_log_viz` and `_write` of the four per-record topics, inlined: their
-        # Python calls were most of the per-record cost (each message still one `Channel.log`).
-        channels, counts, add_state = self._channels, self._counts, self._columns.add_state
-        log_state, log_tf = channels["/sim/state"], channels["/tf"]
-        log_forces, log_act = channels["/sim/forces"], channels["/sim/actuators"]
         for i, (k, ok) in enumerate(zip(range(first_step, first_step + n), finite.tolist())):
             self._maybe_flush()
             self._last_step = k
@@ -807,20 +803,10 @@ class RunLog:
                 self._put_actuators(k, times[i], None, 0, 0, commanded[i], applied[i])
                 continue
             ns, euler_i = stamps[i], euler[i]
-            if ns > self._open_chunk_max_ns:
-                self._open_chunk_max_ns = ns
-            log_state(state_data[i], log_time=ns)
-            counts["/sim/state"] += 1
-            add_state(k, times[i], depths[i], *euler_i)
-            log_tf(tf_data[i], log_time=ns)
-            counts["/tf"] += 1
-            if seconds[i] != self._last_second:
+            if self._write_state(k, ns, times[i], state_data[i], tf_data[i], euler_i, depths[i]):
                 self._log_second(ns, xf[i].tolist(), euler_i[2], depth_lat_lon[i].tolist())
-            self._steps_since_flush += 1
-            log_forces(forces_data[i], log_time=ns)
-            counts["/sim/forces"] += 1
-            log_act(act_data[i], log_time=ns)
-            counts["/sim/actuators"] += 1
+            self._write("/sim/forces", ns, forces_data[i])
+            self._write("/sim/actuators", ns, act_data[i])
 
     def log_sensors(self, step: int, t_s: float, sensors: Mapping[str, Any] | block.ToLog) -> None:
         """Values sent at step k, one entry per sensor (`SensorFrame.to_log()`'s fields; numpy
