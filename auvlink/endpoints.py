@@ -20,6 +20,7 @@ from __future__ import annotations
 import enum
 import ipaddress
 import socket
+import struct
 from dataclasses import dataclass
 
 from auvlink.errors import ContractError
@@ -112,3 +113,10 @@ def resolve_ipv4(name: str, where: str) -> str:
         reason = getattr(exc, "strerror", None) or exc
         raise EndpointError(f"{where}: cannot resolve host {name!r} to an IPv4 address ({reason})") from None
     return str(infos[0][4][0])
+
+
+def set_receive_timeout(sock: socket.socket, timeout_s: float) -> None:
+    """``SO_RCVTIMEO`` of a blocking socket (> 0 s): a wait for a datagram is then one system
+    call, where a Python socket timeout adds a mode switch and a ``poll`` before each receive."""
+    usec = max(1, round(timeout_s * 1e6))   # a zero timeval would mean "wait forever"
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO, struct.pack("@ll", usec // 1_000_000, usec % 1_000_000))

@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import math
 import socket
-import struct
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -19,7 +18,7 @@ from pymavlink.dialects.v20 import common as mavlink2
 
 from auvlink import wire
 from auvlink.controls import N_CONTROLS
-from auvlink.endpoints import Direction, Endpoint, parse_endpoint
+from auvlink.endpoints import Direction, Endpoint, parse_endpoint, set_receive_timeout
 from auvlink.ids import AP_AUTOPILOT, AP_COMPID, AP_MAV_TYPE, AP_SYSID, DEFAULT_HIL
 from auvlink.status import AP_STATUS_ARRAY_ID, AP_STATUS_NAME, status_array
 from autopilot.hil.messages import Altimeter, DvlVelocity, GpsFix, SensorFrame, TruthState
@@ -157,9 +156,7 @@ class HilSocket:
         if timeout_s <= 0.0:
             return self.recv_nowait()
         if timeout_s != self._timeout_s:
-            usec = max(1, round(timeout_s * 1e6))  # a zero timeval would mean "forever"
-            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO,
-                                 struct.pack("@ll", usec // 1_000_000, usec % 1_000_000))
+            set_receive_timeout(self.sock, timeout_s)
             self._timeout_s = timeout_s
         try:
             return self.sock.recv(65535)

@@ -6,12 +6,11 @@ Whole datagrams only: one `send` is one step's frames; one `recv` returns one da
 from __future__ import annotations
 
 import socket
-import struct
 import sys
 from dataclasses import dataclass
 from typing import Callable
 
-from auvlink.endpoints import EndpointError
+from auvlink.endpoints import EndpointError, set_receive_timeout
 from auvlink.ids import HIL_PORT, LOOPBACK
 from sitl.sim.throttle import with_count, worth_reporting
 
@@ -75,9 +74,7 @@ class UdpTransport:
                 data, source = self._sock.recvfrom(MAX_DATAGRAM, socket.MSG_DONTWAIT)
             else:
                 if timeout_s != self._timeout:
-                    usec = max(1, round(timeout_s * 1e6))   # a zero timeval would wait forever
-                    self._sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVTIMEO,
-                                          struct.pack("@ll", usec // 1_000_000, usec % 1_000_000))
+                    set_receive_timeout(self._sock, timeout_s)
                     self._timeout = timeout_s
                 data, source = self._sock.recvfrom(MAX_DATAGRAM)
         except (BlockingIOError, InterruptedError):
