@@ -93,7 +93,8 @@ def test_an_unkeyed_end_takes_signed_frames_through_pymavlink():
 
 
 def test_passphrases_hash_as_mavproxy_does():
-    from MAVProxy.modules.mavproxy_signing import SigningModule
+    # MAVProxy goes in beside the test extra (README "Install", .ci/run): without it, nothing to compare
+    SigningModule = pytest.importorskip("MAVProxy.modules.mavproxy_signing").SigningModule
 
     assert SigningModule.passphrase_to_key(None, "abc") == signing.key_from_passphrase("abc")  # type: ignore[arg-type]
     assert len(signing.key_from_passphrase(signing.new_passphrase())) == 32
