@@ -16,7 +16,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numba
 import numpy as np
 
 from auvlink import mixing
@@ -169,9 +168,11 @@ def run(args: argparse.Namespace) -> int:
                 args.cold)
         return 0
     f = physics_figures(args.vehicle, args.dt, args.time)
+    import numba  # after the plant, which sets NUMBA_OPT unless the user did (sitl/plant/model.py)
+
     print(f"machine: {platform.machine()} {platform.processor() or ''}, {os.cpu_count()} cores, load "
           f"{os.getloadavg()[0]:.1f}; python {platform.python_version()}, numpy {np.__version__}, "
-          f"numba {numba.__version__}")
+          f"numba {numba.__version__} (NUMBA_OPT={os.environ.get('NUMBA_OPT', '3')})")
     print(f"physics ({args.vehicle}, h = {args.dt:g} s, RK4; CPU time of this process):")
     print(f"  RK4 steps/s            {f['rk4_steps_per_s']:10.0f}   ({f['us_per_step']:.1f} µs/step)")
     print(f"  real-time factor       {f['real_time_factor']:10.0f}×")

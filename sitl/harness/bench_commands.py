@@ -54,7 +54,7 @@ def _time(tree: Path, name: str) -> tuple[float, float, int]:
     """(wall s, children's user+sys CPU s, children's peak RSS KB) of one whole command."""
     with tempfile.TemporaryDirectory() as tmp:
         scratch = Path(tmp)
-        env = {**os.environ, "PYTHONPATH": str(tree)}
+        env = {**_users_environment(), "PYTHONPATH": str(tree)}
         # a fresh wrapper process per run, so that its children's peak RSS is this run's alone
         p = subprocess.run([sys.executable, "-c", _WRAPPER, *_argv(name, tree, scratch)],
                            cwd=scratch, env=env, capture_output=True, text=True)
@@ -65,6 +65,17 @@ def _time(tree: Path, name: str) -> tuple[float, float, int]:
     if int(rc) not in (0, 1):
         raise RuntimeError(f"{tree}: {name} exited {rc}:\n{p.stderr[-2000:]}")
     return float(wall), float(cpu), int(rss)
+
+
+def _users_environment() -> dict[str, str]:
+    """This process's environment less the NUMBA_OPT that importing the plant set (unless the user
+    set it): each tree compiles as it would for the user."""
+    from sitl.plant.model import USER_NUMBA_OPT
+
+    env = {k: v for k, v in os.environ.items() if k != "NUMBA_OPT"}
+    if USER_NUMBA_OPT is not None:
+        env["NUMBA_OPT"] = USER_NUMBA_OPT
+    return env
 
 
 def _clear_kernel_cache(tree: Path) -> None:

@@ -25,9 +25,19 @@ implements (A·x row by row, left to right), so the bits are those of the array 
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
-from numba import njit, prange
+
+# LLVM's -O1 for these kernels unless the user chose a level: NUMBA_OPT is numba's documented
+# setting, which its compiler reads from the environment (so it stays set; child processes inherit
+# it). Measured (docs/performance.md, "The first run after a fresh install"): the same bits as -O3
+# (no fast-math, so no reassociation; tests/physics/test_kernels.py), the compiled step within a few
+# per cent of -O3's, a first run ≈ 25 % shorter. A cache made at another level loads as it is.
+USER_NUMBA_OPT = os.environ.get("NUMBA_OPT")  # the user's own level (None: not set), for benchmarks' children
+os.environ.setdefault("NUMBA_OPT", "1")
+
+from numba import njit, prange  # noqa: E402  (after the optimisation level)
 from numba.extending import register_jitable
 
 Vector = np.ndarray | tuple[float, ...]  # a 1-D array or a tuple of floats (3-vectors kept on the stack)

@@ -34,3 +34,18 @@ def test_bench_against_a_directory_that_is_not_a_checkout_is_one_line_error(tmp_
     assert cli.main(["bench", "--against", str(tmp_path), "--only", "quick_dive_turn"]) == 2
     err = capsys.readouterr().err.strip()
     assert err == f"auv-sitl bench: error: --against {tmp_path}: not a checkout of auv-sitl (no sitl/ and missions/)"
+
+
+def test_trees_compared_get_the_users_numba_level_not_the_one_this_process_defaulted_to(monkeypatch):
+    import os
+
+    from sitl.harness import bench_commands
+    from sitl.plant import model
+
+    assert os.environ["NUMBA_OPT"] == (model.USER_NUMBA_OPT or "1")   # importing the plant set the default
+    monkeypatch.setattr(model, "USER_NUMBA_OPT", None)
+    assert "NUMBA_OPT" not in bench_commands._users_environment()
+    monkeypatch.setattr(model, "USER_NUMBA_OPT", "2")
+    assert bench_commands._users_environment()["NUMBA_OPT"] == "2"
+    assert {k: v for k, v in bench_commands._users_environment().items() if k != "NUMBA_OPT"} == \
+        {k: v for k, v in os.environ.items() if k != "NUMBA_OPT"}

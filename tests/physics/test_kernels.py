@@ -177,3 +177,55 @@ def test_every_kernel_lives_in_the_model_module_which_imports_nothing_from_sitl(
                 for n in ast.walk(tree) if isinstance(n, (ast.Import, ast.ImportFrom))
                 for a in (n.names if isinstance(n, ast.Import) else [None])]
     assert not [m for m in imported if m and m.split(".")[0] == "sitl"]
+
+
+_OPT_PROBE = """
+import hashlib, json
+import numpy as np
+from sitl.plant import model, packing, state  # first: it sets numba's level unless the user did
+import numba
+from sitl.plant.environment import CurrentProfile, Environment
+from sitl.plant.params import load_vehicle
+steps = {steps}
+out = {{"opt": int(numba.config.OPT)}}
+if steps:
+    p = load_vehicle("etv")
+    env = Environment(current=CurrentProfile((0.0, 40.0), ((0.2, -0.1, 0.0), (-0.1, 0.3, 0.0))), seafloor_depth_m=20.1)
+    x = state.make_state(pos_ned_m=(0, 0, 20), v_body_m_s=(1.5, 0.1, 0.05), omega_body_rad_s=(0.02, -0.03, 0.05))
+    u = np.array([1200.0, 0.1, -0.05, 0.08, -0.12])
+    V, W = packing.vehicle_kernel_args(p), packing.water_kernel_args(env)
+    digest = hashlib.sha256()
+    for _ in range(steps):
+        x, k1, tau1 = model.rk4_kernel(x, u, 0.1, V, W)
+        digest.update(x.tobytes() + k1.tobytes() + tau1.tobytes())
+    out["sha256"] = digest.hexdigest()
+print(json.dumps(out))
+"""
+
+
+def _probe(steps: int, tmp_path, **env: str) -> dict:
+    import json
+    import os
+    import subprocess
+    import sys
+    from pathlib import Path
+
+    base = {k: v for k, v in os.environ.items() if k != "NUMBA_OPT"}
+    done = subprocess.run([sys.executable, "-c", _OPT_PROBE.format(steps=steps)], capture_output=True, text=True,
+                          check=True, env={**base, "PYTHONPATH": str(Path(__file__).resolve().parents[2]), **env})
+    return json.loads(done.stdout.strip().splitlines()[-1])
+
+
+def test_the_kernels_compile_at_O1_unless_the_user_sets_numba_opt(tmp_path):
+    assert _probe(0, tmp_path)["opt"] == 1
+    assert _probe(0, tmp_path, NUMBA_OPT="3")["opt"] == 3
+
+
+def test_O1_and_O3_give_the_same_bits(tmp_path):
+    """The optimisation level is a compile-time choice only: 300 RK4 steps (every force group, a
+    sheared current, the hull on the seafloor) compiled at -O1 and at -O3, each into its own empty
+    cache, give the same state, derivative and wrenches bit for bit."""
+    runs = [_probe(300, tmp_path, NUMBA_OPT=level, NUMBA_CACHE_DIR=str(tmp_path / f"cache{level}"))
+            for level in ("1", "3")]
+    assert [r["opt"] for r in runs] == [1, 3]
+    assert runs[0]["sha256"] == runs[1]["sha256"]
