@@ -44,5 +44,11 @@ def test_the_sample_workflow_installs_auv_sitl_as_a_user_would_and_flies_a_shipp
     assert not [r for r in runs if "pip install" in r and ("-e " in r or " ." in r or "[test]" in r)]
     assert any(r.startswith('auv-sitl run "$MISSION"') for r in runs)
     assert resolve_mission(job["env"]["MISSION"]).exists()          # a shipped mission, by name
+    # numba's kernels kept between jobs: the cached path is where NUMBA_CACHE_DIR points, restored before the flight
+    names = [s.get("uses", s.get("run", "")) for s in job["steps"]]
+    (cache,) = [s for s in job["steps"] if s.get("uses", "").startswith("actions/cache@")]
+    assert job["env"]["NUMBA_CACHE_DIR"] == "${{ github.workspace }}/" + cache["with"]["path"]
+    assert cache["with"]["restore-keys"] and cache["with"]["key"].startswith(cache["with"]["restore-keys"])
+    assert names.index(cache["uses"]) < next(i for i, n in enumerate(names) if n.startswith('auv-sitl run "$MISSION"'))
     suite = yaml.safe_load((ROOT / ".github" / "workflows" / "tests.yml").read_text(encoding="utf-8"))
     assert any(s.get("run") == ".ci/run" for s in suite["jobs"]["suite"]["steps"])

@@ -18,6 +18,10 @@ jobs:
     env:
       AUV_SITL: "auv-sitl @ git+${{ github.server_url }}/${{ github.repository }}@${{ github.sha }}"
       MISSION: quick_dive_turn
+      # numba's compiled physics kernels, kept between jobs by the cache step below: a job whose
+      # kernels are cached skips their first compile (≈ 11-16 s of CPU); numba checks each kernel
+      # against its source's content hash, so a newer auv-sitl recompiles only what changed
+      NUMBA_CACHE_DIR: ${{ github.workspace }}/.cache/numba
     steps:
       - uses: actions/checkout@v4          # your repository: your mission files, if any
       - uses: actions/setup-python@v5
@@ -25,6 +29,11 @@ jobs:
           python-version: "3.11"
       - name: Install auv-sitl
         run: python -m pip install "$AUV_SITL"
+      - uses: actions/cache@v4
+        with:
+          path: .cache/numba
+          key: auv-sitl-kernels-${{ runner.os }}-${{ runner.arch }}-${{ github.sha }}
+          restore-keys: auv-sitl-kernels-${{ runner.os }}-${{ runner.arch }}-
       - name: Fly the mission
         run: auv-sitl run "$MISSION" --log logs/ci_mission.mcap --summary-json logs/ci_mission.json --gcs none
       - name: Figures
