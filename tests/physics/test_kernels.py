@@ -152,6 +152,19 @@ def test_a_non_finite_state_gives_non_finite_derivatives_not_a_crash(etv, bad):
     assert not np.all(np.isfinite(dynamics.derivatives(0.0, x, np.full(5, bad), etv, ENVS["floor"])))
 
 
+def test_a_zero_quaternion_gives_non_finite_results_not_a_zero_division(etv):
+    """A float division by zero in a kernel is numpy's (±inf, NaN), not Python's exception: the
+    callers' finiteness checks report it (e.g. `auv-sitl resim` of a corrupted log)."""
+    x = make_state(pos_ned_m=(0, 0, 5.0), v_body_m_s=(1.5, 0.0, 0.0))
+    x[3:7] = 0.0
+    u = np.array([500.0, 0.1, -0.1, 0.05, 0.05])
+    assert not np.all(np.isfinite(dynamics.derivatives(0.0, x, u, etv, ENVS["still"])))
+    x_next, ev = dynamics.step_with_evaluation(0.0, x, u, 0.1, etv, ENVS["still"])
+    assert not np.any(np.isfinite(x_next[3:7])) and not np.all(np.isfinite(ev.x_dot))
+    assert not np.all(np.isfinite(frames.rotation_from_quat(x[3:7])))
+    assert not np.all(np.isfinite(dynamics.trajectory(x, np.tile(u, (3, 1)), 0.1, etv, ENVS["still"]).x_dot))
+
+
 def test_every_kernel_lives_in_the_model_module_which_imports_nothing_from_sitl():
     """numba's cache is invalidated by a change to the kernel's own file only, and it freezes the
     globals a kernel reads: kernels calling kernels (or reading constants) in another file could
