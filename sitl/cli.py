@@ -17,11 +17,25 @@ from autopilot.errors import AutopilotError
 from auvlink.errors import ContractError
 from auvlink.process import skip_exit_collections
 from auvlink.version import VersionAction
-from sitl.errors import SitlError
+from sitl.errors import SitlError, UsageError
 
 # The base class of each package's user-facing errors (`auv-sitl run` reads missions and
 # parameter files with the autopilot's readers; event files and endpoints with the contract's).
 USER_ERRORS: tuple[type[Exception], ...] = (SitlError, AutopilotError, ContractError)
+
+
+# The values numba's NUMBA_OPT takes (numba.core.config); sitl/plant/model.py sets 1 when it is
+# unset. numba itself only warns about another value (a multi-line traceback text, per process)
+# and compiles at -O3.
+NUMBA_OPT_LEVELS = ("0", "1", "2", "3", "max")
+
+
+def check_environment() -> None:
+    """The environment variables auv-sitl documents, checked before anything imports or starts."""
+    level = os.environ.get("NUMBA_OPT")
+    if level is not None and level not in NUMBA_OPT_LEVELS:
+        raise UsageError(f"environment NUMBA_OPT={level!r}: numba takes {', '.join(NUMBA_OPT_LEVELS)} "
+                         "(unset: auv-sitl compiles its kernels at 1)")
 
 
 def _autopilot(autopilot_args: Sequence[str]) -> int:
@@ -84,16 +98,17 @@ def main(argv: Sequence[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     if argv[:1] == ["autopilot"]:   # argparse would take the autopilot's options (--help …) as its own
         return _autopilot(argv[1:])
-    parser = build_parser(argv[0] if argv else None)
-    args = parser.parse_args(argv)
+    command = argv[0] if argv else None
     try:
+        check_environment()
+        args = build_parser(command).parse_args(argv)
         return int(args.func(args) or 0)
     except KeyboardInterrupt:
         print("auv-sitl: interrupted", file=sys.stderr)
         return 130
     except USER_ERRORS + (BrokenPipeError,) as e:  # user mistakes (one line, no traceback); the rest are bugs
         msg = str(e).splitlines()[0] if str(e) else type(e).__name__
-        print(f"auv-sitl {args.command}: error: {msg}", file=sys.stderr)
+        print(f"auv-sitl {command}: error: {msg}", file=sys.stderr)
         return 2
 
 

@@ -172,7 +172,7 @@ def run(args: argparse.Namespace) -> int:
 
     print(f"machine: {platform.machine()} {platform.processor() or ''}, {os.cpu_count()} cores, load "
           f"{os.getloadavg()[0]:.1f}; python {platform.python_version()}, numpy {np.__version__}, "
-          f"numba {numba.__version__} (NUMBA_OPT={os.environ.get('NUMBA_OPT', '3')})")
+          f"numba {numba.__version__} (NUMBA_OPT={os.environ['NUMBA_OPT']})")
     print(f"physics ({args.vehicle}, h = {args.dt:g} s, RK4; CPU time of this process):")
     print(f"  RK4 steps/s            {f['rk4_steps_per_s']:10.0f}   ({f['us_per_step']:.1f} µs/step)")
     print(f"  real-time factor       {f['real_time_factor']:10.0f}×")

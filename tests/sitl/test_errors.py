@@ -48,6 +48,30 @@ def test_a_user_error_is_one_line_and_exit_2(tmp_path, capsys):
     assert err.startswith(f"auv-sitl openloop: error: {not_a_dir}: cannot create the output directory: ")
 
 
+def test_a_bad_numba_level_in_the_environment_is_one_line_before_anything_starts(tmp_path, monkeypatch, capsys):
+    monkeypatch.setenv("NUMBA_OPT", "fast")
+    started = []
+    monkeypatch.setattr(cli, "build_parser", lambda *a: started.append(a))   # nothing is imported or started
+    assert cli.main(["run", "quick_dive_turn"]) == 2
+    assert started == []
+    assert capsys.readouterr().err.strip() == (
+        "auv-sitl run: error: environment NUMBA_OPT='fast': numba takes 0, 1, 2, 3, max "
+        "(unset: auv-sitl compiles its kernels at 1)")
+    for level in cli.NUMBA_OPT_LEVELS:
+        monkeypatch.setenv("NUMBA_OPT", level)
+        cli.check_environment()
+
+
+@pytest.mark.parametrize("level", [*cli.NUMBA_OPT_LEVELS, "fast"])
+def test_the_accepted_numba_levels_are_numbas_own(level):
+    """numba parses NUMBA_OPT when it is imported and warns (here: fails) for a value it does not take."""
+    import os
+
+    done = subprocess.run([sys.executable, "-W", "error::RuntimeWarning", "-c", "import numba"],
+                          env={**os.environ, "NUMBA_OPT": level}, capture_output=True, text=True)
+    assert (done.returncode == 0) == (level in cli.NUMBA_OPT_LEVELS), done.stderr[-500:]
+
+
 def test_a_bug_propagates_from_main(tmp_path, monkeypatch):
     mission = tmp_path / "m.csv"
     mission.write_text(GOOD_CSV)
