@@ -207,8 +207,8 @@ def run(args: argparse.Namespace) -> int:
         wall, beyond = handoff_us(work)
         print(f"  the floor: UDP round trip between two processes doing {work:.0f} µs of CPU work each: "
               f"{wall:.0f} µs wall ({beyond:.0f} µs beyond the work)")
-    print(f"logging: {w.us_per_step:.0f} µs CPU/step (the caller's thread {w.caller_us_per_step:.0f}; the rest on "
-          f"the log's writer thread), {w.bytes_per_step:.0f} B/step "
+    print(f"logging: {w.us_per_step:.0f} µs CPU/step (the caller's thread {w.caller_us_per_step:.0f}; in a run it "
+          f"is spent while the simulator waits for the autopilot), {w.bytes_per_step:.0f} B/step "
           f"({w.bytes_per_step * 3600 / args.dt / 1e6:.1f} MB per simulated hour)")
     print(f"logging, open loop batch (RunLog.log_trajectory: state, /tf, track, forces, actuators): "
           f"{batch:.1f} µs CPU/record")

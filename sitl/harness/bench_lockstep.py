@@ -197,6 +197,9 @@ class LoopTransport:
         self.responder_cpu_s += time.process_time() - c0
         return True
 
+    def has_datagram(self) -> bool:
+        return bool(self._pending)
+
     def recv(self, timeout_s: float) -> Datagram | None:
         return Datagram(self._pending.pop(0), ("127.0.0.1", 9)) if self._pending else None
 

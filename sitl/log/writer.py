@@ -16,13 +16,11 @@ import collections
 import math
 import os
 import platform
-import queue
 import re
 import struct
 import subprocess
 import sys
-import threading
-from collections.abc import Callable, Mapping, Sequence
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from functools import lru_cache
 from importlib import metadata as importlib_metadata
 from pathlib import Path
@@ -42,9 +40,9 @@ DEFAULT_FLUSH_EVERY_STEPS = 50
 TRACK_MAX_POSES = 300
 NS_PER_S = 1_000_000_000
 TRAJECTORY_BLOCK_ROWS = 4096   # rows `log_trajectory` encodes at once
-BLOCK_MAX_STEPS = 256          # with the writer thread: steps queued before their block is handed over
+BLOCK_MAX_STEPS = 256          # with a clock: steps queued before their block is handed over
 BLOCK_INTERVAL_S = 0.2         # ... or this much wall time: the live view's latency
-MAX_WAITING_BLOCKS = 2         # blocks handed to the writer thread and not yet written
+MAX_WAITING_BLOCKS = 2         # blocks handed over and not yet written (`write_until`)
 VECTOR_MIN_ROWS = 16           # fewer rows of a topic in a block: encoded row by row (numpy's set-up costs more)
 _ARMED_FLAG = block.ARMED_FLAG
 N_CONTROLS = block.N_CONTROLS
@@ -285,58 +283,43 @@ class _MavlinkEncoder:
 QueuedCall = tuple[block.Kind, tuple[Any, ...]]
 
 
-class _BlockThread:
-    """The thread that writes the blocks handed over, in order (`write(block)`); an error it
-    meets is raised on the caller's thread at the next hand-over or `drain`. When more than
-    `MAX_WAITING_BLOCKS` wait, a hand-over waits for them (a slower writer slows the run instead
-    of holding more unwritten steps)."""
+class _Backlog:
+    """The blocks handed over and not yet written, written in order by the caller in its waits
+    (`write_until`), one record at a time. When more than `MAX_WAITING_BLOCKS` wait, a hand-over
+    writes them first (a slower writer slows the run instead of holding more unwritten steps)."""
 
-    def __init__(self, write: Callable[[list[QueuedCall], bool], None]) -> None:
-        self._write = write
-        self._blocks: queue.SimpleQueue[tuple[list[QueuedCall], bool] | threading.Event | None] = queue.SimpleQueue()
-        self._handed = 0      # blocks put: changed by the caller's thread only
-        self._written = 0     # blocks written: changed by the writer thread only
-        self._error: BaseException | None = None
-        self._thread = threading.Thread(target=self._run, name="auv-sitl log writer", daemon=True)
-        self._thread.start()
-
-    def _run(self) -> None:
-        while True:
-            item = self._blocks.get()
-            if item is None:
-                return
-            if isinstance(item, threading.Event):
-                item.set()
-                continue
-            try:
-                if self._error is None:
-                    self._write(*item)
-            except BaseException as e:  # noqa: BLE001 - handed to the caller's thread
-                self._error = e
-            self._written += 1
+    def __init__(self, records: Callable[[list[QueuedCall], bool], Iterator[None]]) -> None:
+        self._records = records          # a block's work, a record per `next`
+        self._blocks: collections.deque[tuple[list[QueuedCall], bool]] = collections.deque()
+        self._current: Iterator[None] | None = None
 
     def put(self, calls: list[QueuedCall], close_chunk: bool) -> None:
-        self._raise()
-        self._blocks.put((calls, close_chunk))
-        self._handed += 1
-        if self._handed - self._written > MAX_WAITING_BLOCKS:
+        self._blocks.append((calls, close_chunk))
+        if len(self._blocks) > MAX_WAITING_BLOCKS:
             self.drain()
 
+    def write_until(self, busy: Callable[[], bool]) -> None:
+        """Write records until `busy()` is true (asked before each) or nothing is left."""
+        while self._current is not None or self._blocks:
+            if busy():
+                return
+            if self._current is None:
+                self._current = self._records(*self._blocks.popleft())
+            try:
+                next(self._current)
+            except StopIteration:
+                self._current = None
+            except BaseException:
+                self._current = None    # the block's remaining records are lost with the error
+                raise
+
     def drain(self) -> None:
-        """Wait until every block handed over is written."""
-        done = threading.Event()
-        self._blocks.put(done)
-        done.wait()
-        self._raise()
+        """Write every block handed over."""
+        self.write_until(_never_busy)
 
-    def stop(self) -> None:
-        self._blocks.put(None)
-        self._thread.join()
 
-    def _raise(self) -> None:
-        if self._error is not None:
-            error, self._error = self._error, None
-            raise error
+def _never_busy() -> bool:
+    return False
 
 
 class RunLog:
@@ -350,11 +333,13 @@ class RunLog:
     The per-step calls are queued (`sitl.log.block`) and written a block of steps at a time,
     before a step's state: without a clock every `flush_every_steps` steps, on the caller's
     thread (then the chunk is closed: deterministic chunks); with one, every `BLOCK_INTERVAL_S`
-    of wall time or `BLOCK_MAX_STEPS` steps, by a writer thread of the log's own (the caller's
-    thread only queues). Numpy arrays passed in are
+    of wall time or `BLOCK_MAX_STEPS` steps, into a backlog that the caller writes while it
+    waits (`write_until`), or that is written when more than `MAX_WAITING_BLOCKS` are in it, at
+    `sync`, `flush` and `close`. Numpy arrays passed in are
     copied; mappings, lists and frames are read when the block is written, so pass ones that are
     not changed afterwards (the runner's are new each step). A value the writer cannot encode
-    raises at a later call (the next block or `close`).
+    raises from the call that writes its block (`write_until`, a hand-over, `sync`, `flush` or
+    `close`).
     """
 
     def __init__(
@@ -416,7 +401,7 @@ class RunLog:
         self._queued_steps = 0
         self._block_start_wall = self._last_flush_wall
         self._block_interval_s = min(BLOCK_INTERVAL_S, self._flush_interval_s / 4)
-        self._thread: _BlockThread | None = None
+        self._backlog: _Backlog | None = None
         self._last_second = -1
         self._vehicle = vehicle
         self._again: dict[str, bytes] = {}     # topic -> the message repeated (the bodies)
@@ -451,7 +436,7 @@ class RunLog:
             if vehicle is not None:
                 self._write_body("/viz/vehicle", 0, viz.vehicle_scene(vehicle))
             if now_fn is not None:
-                self._thread = _BlockThread(self._write_block)
+                self._backlog = _Backlog(self._block_records)
         except OSError as e:
             raise LogWriteError(f"{self.path}: cannot write log: {e.strerror or e}") from None
         except Exception as e:  # noqa: BLE001 - the SDK's own errors (e.g. FoxgloveError) in one line
@@ -519,46 +504,59 @@ class RunLog:
         self._queue.append((kind, args))
 
     def _block_due(self) -> bool:
-        """With the writer thread every `BLOCK_INTERVAL_S` of wall time or `BLOCK_MAX_STEPS`
-        steps (fewer hand-overs: one a step measured 20-40 % more CPU, thread wake-ups); without
-        it every `flush_every_steps` steps."""
+        """With a clock every `BLOCK_INTERVAL_S` of wall time or `BLOCK_MAX_STEPS` steps (the
+        fixed-width topics are encoded for a block at once); without one every
+        `flush_every_steps` steps."""
         if self._queued_steps == 0:
             return False
-        if self._now_fn is None or self._thread is None:
+        if self._now_fn is None or self._backlog is None:
             return self._queued_steps >= self._flush_every_steps
         return (self._queued_steps >= BLOCK_MAX_STEPS
                 or self._now_fn() - self._block_start_wall >= self._block_interval_s)
 
     def _hand_over(self) -> None:
-        """The queued calls to the writer thread, with whether to close the chunk after them
-        (the clock is read here, on the caller's thread); without one, written now."""
+        """The queued calls to the backlog, with whether to close the chunk after them (the
+        clock is read now, when the block is made); without a clock, written now."""
         calls, self._queue = self._queue, []
         self._queued_steps = 0
-        if self._thread is not None:
+        if self._backlog is not None:
             assert self._now_fn is not None
             self._block_start_wall = self._now_fn()
-            self._thread.put(calls, self._clock_due())
+            self._backlog.put(calls, self._clock_due())
         else:
-            self._write_calls(calls)
+            for _ in self._calls_written(calls):
+                pass
             self._maybe_flush()
 
     def _drain(self) -> None:
-        """Every call so far written (on this thread's return)."""
+        """Every call so far written."""
         self._hand_over()
-        if self._thread is not None:
-            self._thread.drain()
+        if self._backlog is not None:
+            self._backlog.drain()
 
-    def _write_block(self, calls: list[QueuedCall], close_chunk: bool) -> None:
-        """The writer thread's work: the calls, then the chunk closed when the caller said so."""
-        self._write_calls(calls)
+    def write_until(self, busy: Callable[[], bool]) -> None:
+        """Write the steps handed over so far, a record at a time, until `busy()` is true (asked
+        before each record) or all are written. The simulator calls it while it waits for the
+        autopilot's answer, with "a datagram has arrived" as `busy`: the log is written in the
+        lockstep's wait on the simulator's own thread (docs/logging.md "Writing in blocks"). Without a
+        clock (blocks written when made) there is nothing to write."""
+        if self._backlog is not None and not self._closed:
+            self._backlog.write_until(busy)
+
+    def _block_records(self, calls: list[QueuedCall], close_chunk: bool) -> Iterator[None]:
+        """A block's work, a record per step of the iterator: the calls, then the chunk closed
+        when the block said so."""
+        yield from self._calls_written(calls)
         if close_chunk and self._open_chunk_max_ns != 0:
             self._flush_chunk()
 
-    def _write_calls(self, queue: list[QueuedCall]) -> None:
-        """Every queued call, in order: the fixed-width topics encoded for the whole block first."""
+    def _calls_written(self, queue: list[QueuedCall]) -> Iterator[None]:
+        """Every queued call written, in order, one per step of the iterator: the fixed-width
+        topics encoded for the whole block in the first step."""
         if not queue:
             return
         encoded = self._encode_block(queue)
+        yield
         put: dict[block.Kind, Callable[..., None]] = {
             block.Kind.MAVLINK: self._put_mavlink, block.Kind.STATE: self._put_state,
             block.Kind.FORCES: self._put_forces, block.Kind.ACTUATORS: self._put_actuators,
@@ -572,6 +570,7 @@ class RunLog:
                 self._put_encoded(kind, args, encoded[kind][i])
             else:
                 put[kind](*args)
+            yield
 
     def _encode_block(self, queue: list[QueuedCall]) -> dict[block.Kind, list[Any]]:
         rows: dict[block.Kind, list[tuple[Any, ...]]] = {k: [] for k in (
@@ -620,8 +619,8 @@ class RunLog:
             self._put_status(step, t_s, fields, data)
 
     def sync(self) -> None:
-        """Wait until every call so far is written (by the writer thread, when there is one); the
-        open chunk closes only when its flush is due, as it would have without the wait."""
+        """Write every call so far; the open chunk closes only when its flush is due, as it would
+        have without the call."""
         if not self._closed:
             self._drain()
 
@@ -811,7 +810,7 @@ class RunLog:
     def log_sensors(self, step: int, t_s: float, sensors: Mapping[str, Any] | block.ToLog) -> None:
         """Values sent at step k, one entry per sensor (`SensorFrame.to_log()`'s fields; numpy
         arrays allowed; NaN is kept), or the frame itself (its `to_log()` is called when the block
-        is written, off the caller's thread). Fields the schema does not know are dropped with a
+        is written, in the caller's wait). Fields the schema does not know are dropped with a
         warning."""
         self._enqueue(block.Kind.SENSORS, (step, t_s, sensors))
 
@@ -943,8 +942,6 @@ class RunLog:
         try:
             self._drain()        # the last block
         finally:
-            if self._thread is not None:
-                self._thread.stop()
             self._closed = True
             atexit.unregister(self._atexit)
             self._finish(result)

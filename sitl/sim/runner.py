@@ -156,6 +156,7 @@ class RunLogLike(Protocol):
     def log_mavlink(self, t_s: float, direction: str, link: str, datagram: bytes) -> None: ...
     def log_autopilot_status(self, step: int, t_s: float, fields: Mapping[str, float]) -> None: ...
     def log_event(self, t_s: float, level: str, text: str) -> None: ...
+    def write_until(self, busy: Callable[[], bool]) -> None: ...
     def close(self, result: Mapping[str, str]) -> None: ...
 
 
@@ -314,7 +315,10 @@ class SitlRunner:
         return datagram
 
     def _receive(self, timeout_s: float) -> codec.Reply | None:
-        """One datagram → a decoded reply (peer learned), or None (nothing / malformed)."""
+        """One datagram → a decoded reply (peer learned), or None (nothing / malformed). Until a
+        datagram is there, the log's handed-over steps are written, a record at a time."""
+        if self._recording:
+            self.log.write_until(self.transport.has_datagram)
         dg = self.transport.recv(min(timeout_s, self.cfg.poll_interval_s))
         if dg is None:
             return None

@@ -150,6 +150,9 @@ def run_datagrams() -> list[bytes]:
                 self.pending.append(reply)
             return True
 
+        def has_datagram(self) -> bool:
+            return bool(self.pending)
+
         def recv(self, timeout_s: float):
             return Datagram(self.pending.pop(0), self.peer) if self.pending else None
 

@@ -1,5 +1,5 @@
 """The step block (sitl.log.block): queued calls written later give the messages, bytes and order
-of the per-record path, on the caller's thread or the log's writer thread."""
+of the per-record path, written when made or in the caller's waits (`RunLog.write_until`)."""
 
 from __future__ import annotations
 
@@ -16,12 +16,15 @@ from sitl.log.tools.bench import _step_inputs
 from sitl.log.writer import RunLog
 
 
-def _scenario(buf: io.BytesIO, now_fn: Callable[[], float] | None = None, steps: int = 160) -> None:
+def _scenario(buf: io.BytesIO, now_fn: Callable[[], float] | None = None, steps: int = 160,
+              wait: Callable[[RunLog], None] = lambda log: None) -> None:
     """Every topic, with each unusual case once: events between records, steps without controls
     or status, non-finite state / forces / actuators (dropped with an ERROR), eight controls, an
-    unknown sensor field, a status missing a field, with an extra one, with a None."""
+    unknown sensor field, a status missing a field, with an extra one, with a None. `wait(log)`
+    runs before each step, where the simulator waits for the autopilot."""
     log = RunLog(buf, metadata={"sitl.run": {"t": "1"}}, now_fn=now_fn, flush_every_steps=20)
     for k, (t, tx, rx, x, small, euler, vel, forces, controls, u, sensors, status) in enumerate(_step_inputs(steps, 5)):
+        wait(log)
         if k % 37 == 5:
             log.log_event(t, "warning", f"event at {k}")
         log.log_mavlink(t, "tx", "hil", tx)
@@ -70,18 +73,65 @@ def test_block_encoding_gives_the_bytes_of_the_per_record_path(monkeypatch: pyte
     assert topics.count("/sim/state") == 159 and topics.count("/sim/actuators") == 159
 
 
-def test_the_writer_thread_writes_the_messages_of_the_callers_thread_in_order() -> None:
+class _Busy:
+    """A `busy` for `write_until` that lets `records` records through per wait (then says busy)."""
+
+    def __init__(self, records: int) -> None:
+        self.records, self.asked, self.left = records, 0, records
+
+    def wait(self, log: RunLog) -> None:
+        self.left = self.records
+        log.write_until(self)
+
+    def __call__(self) -> bool:
+        self.asked += 1
+        self.left -= 1
+        return self.left < 0
+
+
+def _clock() -> Callable[[], float]:
     now = [0.0]
 
     def clock() -> float:               # 0.05 s a call: blocks of a few steps, chunks closed now and then
         now[0] += 0.05
         return now[0]
+    return clock
 
-    on_caller, on_thread = io.BytesIO(), io.BytesIO()
+
+@pytest.mark.parametrize("records_per_wait", [0, 3, 40])
+def test_blocks_written_in_the_callers_waits_give_the_messages_in_order(records_per_wait: int) -> None:
+    on_caller, in_waits = io.BytesIO(), io.BytesIO()
     _scenario(on_caller)
-    _scenario(on_thread, now_fn=clock)
+    busy = _Busy(records_per_wait)
+    _scenario(in_waits, now_fn=_clock(), wait=busy.wait)
     expected = _messages(on_caller)
-    assert _messages(on_thread) == expected and len(expected) > 1000
+    assert _messages(in_waits) == expected and len(expected) > 1000
+    assert busy.asked > 0
+
+
+def test_write_until_writes_nothing_when_busy_and_stops_when_busy() -> None:
+    def steps(log: RunLog) -> None:
+        for k, (t, tx, rx, x, small, euler, vel, *_rest) in enumerate(_step_inputs(30, 5)):
+            log.log_mavlink(t, "tx", "hil", tx)
+            log.log_state(k, t, x, small, euler, 1.0, 47.6, -122.3, vel)
+
+    direct = RunLog(io.BytesIO(), metadata={"sitl.run": {"t": "1"}})
+    steps(direct)
+    direct.sync()
+    log = RunLog(io.BytesIO(), metadata={"sitl.run": {"t": "1"}}, now_fn=_clock(), flush_every_steps=20)
+    steps(log)                          # with the clock's 0.05 s a call: blocks handed over, some written
+    written = sum(log.message_counts.values())
+    assert written < sum(direct.message_counts.values())       # steps are waiting in the backlog
+    log.write_until(lambda: True)
+    assert sum(log.message_counts.values()) == written          # busy from the start: nothing written
+    log.write_until(_Busy(5))
+    after_five = sum(log.message_counts.values())
+    assert written < after_five <= written + 5 * 2              # five records (a /sim/state brings its /tf)
+    log.write_until(lambda: False)
+    log.sync()
+    assert log.message_counts == direct.message_counts and log.message_counts["/sim/state"] == 30
+    log.close({})
+    direct.close({})
 
 
 def test_arrays_are_copied_when_logged(tmp_path) -> None:  # type: ignore[no-untyped-def]
@@ -102,7 +152,7 @@ def test_arrays_are_copied_when_logged(tmp_path) -> None:  # type: ignore[no-unt
     assert state["pos_ned_m"]["x"] == 0.0 and act["applied"]["rpm"] == 0.0
 
 
-def test_an_error_in_the_writer_thread_is_raised_on_the_callers_thread(tmp_path) -> None:  # type: ignore[no-untyped-def]
+def test_an_error_in_a_handed_over_block_is_raised_by_the_call_that_writes_it(tmp_path) -> None:  # type: ignore[no-untyped-def]
     from sitl.log import reader as R
 
     path = tmp_path / "e.mcap"

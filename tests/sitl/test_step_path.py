@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import socket
+import time
 
 import numpy as np
 import pytest
@@ -81,6 +82,59 @@ def test_transport_polls_and_waits_in_one_receive() -> None:
             assert transport.recv(0.003) is None and transport.recv(0.002) is None   # a new timeout each
         finally:
             peer.close()
+
+
+def test_has_datagram_tells_a_waiting_datagram_without_taking_it() -> None:
+    transport = UdpTransport("127.0.0.1", 0)
+    peer = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    try:
+        assert not transport.has_datagram()
+        peer.sendto(b"one", transport.address)
+        deadline = time.monotonic() + 5.0
+        while not transport.has_datagram():                 # loopback delivery: poll with a deadline
+            assert time.monotonic() < deadline, "the datagram never showed as waiting"
+        assert transport.has_datagram()                     # still there: asking does not take it
+        got = transport.recv(5.0)
+        assert got is not None and got.data == b"one"
+        assert not transport.has_datagram()
+    finally:
+        peer.close()
+        transport.close()
+    assert not transport.has_datagram()                     # a closed transport has nothing waiting
+
+
+def test_the_log_is_written_while_the_simulator_waits_for_its_answer(etv, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """The runner hands the log its waits: `write_until` with the transport's `has_datagram`,
+    before every receive, and the steps' records reach the file during the run."""
+    from sitl.log.writer import RunLog
+
+    calls: list[int] = []
+
+    class Log(RunLog):
+        def write_until(self, busy):  # type: ignore[no-untyped-def]
+            calls.append(sum(self.message_counts.values()))
+            super().write_until(busy)
+
+    now = [0.0]
+
+    def clock() -> float:                  # 0.05 s a call: a block handed over every few steps
+        now[0] += 0.05
+        return now[0]
+
+    transport = LoopTransport()
+    asked = [0]
+
+    def has_datagram() -> bool:            # every other question: "not there yet", so records get written
+        asked[0] += 1
+        return asked[0] % 2 == 0
+
+    transport.has_datagram = has_datagram  # type: ignore[method-assign]
+    log = Log(tmp_path / "w.mcap", metadata={"sitl.run": {"t": "1"}}, now_fn=clock)
+    runner = SitlRunner(etv, Environment(), SensorParams(), RunConfig(dt_s=0.1, duration_s=20.0),
+                        transport, log)  # type: ignore[arg-type]
+    result = runner.run()
+    assert result.steps == 200
+    assert len(calls) >= 200 and calls[-1] > calls[len(calls) // 2] > 0   # written as the run went
 
 
 def test_without_a_log_no_step_record_is_built(etv, monkeypatch: pytest.MonkeyPatch) -> None:

@@ -5,6 +5,7 @@ Whole datagrams only: one `send` is one step's frames; one `recv` returns one da
 
 from __future__ import annotations
 
+import select
 import socket
 import sys
 from dataclasses import dataclass
@@ -42,6 +43,8 @@ class UdpTransport:
         self.foreign = 0
         self._warn = warn if warn is not None else (lambda text: print(f"auv-sitl: {text}", file=sys.stderr))
         self._timeout = 0.0   # SO_RCVTIMEO, s (0: not set, the socket blocks)
+        self._poll = select.poll()
+        self._poll.register(self._sock, select.POLLIN)
 
     @property
     def address(self) -> Address:
@@ -63,6 +66,11 @@ class UdpTransport:
         except OSError:
             return False
         return True
+
+    def has_datagram(self) -> bool:
+        """True when a datagram is waiting to be received (one ``poll`` system call that does not
+        wait): the simulator writes its log while this is false (`RunLog.write_until`)."""
+        return bool(self._poll.poll(0))
 
     def recv(self, timeout_s: float) -> Datagram | None:
         """One datagram, or None after `timeout_s` wall seconds (≤ 0 = poll) or for a datagram
@@ -92,6 +100,8 @@ class UdpTransport:
         return Datagram(bytes(data), src)
 
     def close(self) -> None:
+        if self._sock.fileno() >= 0:
+            self._poll.unregister(self._sock)
         self._sock.close()
 
     def __enter__(self) -> "UdpTransport":
