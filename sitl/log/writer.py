@@ -487,12 +487,12 @@ class RunLog:
             self._flush_chunk()
 
     def _clock_due(self) -> bool:
-        """True (and the interval restarted) when `flush_interval_s` less one block interval has
-        passed since the last flush: a record waits at most a block interval in the queue, then
-        at most the rest in the open chunk."""
+        """True (and the interval restarted) when `flush_interval_s` less 1 + `MAX_WAITING_BLOCKS`
+        block intervals has passed since the last flush: a record waits at most a block interval
+        in the queue and two more in the backlog, then at most the rest in the open chunk."""
         assert self._now_fn is not None
         now = self._now_fn()
-        if now - self._last_flush_wall < self._flush_interval_s - self._block_interval_s:
+        if now - self._last_flush_wall < self._flush_interval_s - (1 + MAX_WAITING_BLOCKS) * self._block_interval_s:
             return False
         self._last_flush_wall = now
         return True

@@ -190,6 +190,29 @@ def test_periodic_flush_with_injected_clock(tmp_path: Path) -> None:
     log.close({})
 
 
+@pytest.mark.parametrize("waits", [False, True])
+def test_every_record_is_in_a_closed_chunk_within_the_flush_interval(tmp_path: Path, waits: bool) -> None:
+    """The crash bound (docs/logging.md "Crash safety"): a record logged at wall time t is in a
+    closed chunk by t + flush_interval_s plus the step in progress, whether the caller writes the
+    backlog in its waits or never waits (the backlog then written at the hand-overs)."""
+    now = [0.0]
+    buf = io.BytesIO()
+    log = _log(buf, now_fn=lambda: now[0], flush_interval_s=2.0)
+    x = np.zeros(13)
+    x[3] = 1.0
+    logged_at: list[float] = []
+    for k in range(160):                    # 8 s of wall time, 0.05 s a step
+        now[0] = 0.05 * k
+        log.log_state(k, k * H_S, x, np.zeros(6), (0, 0, 0), 0.0, 47.6, -122.3, np.zeros(3))
+        logged_at.append(now[0])
+        if waits:
+            log.write_until(lambda: False)
+        _, on_disk = _complete_chunks(buf.getvalue(), tmp_path)
+        due = sum(1 for t in logged_at if t < now[0] - 2.0 - 0.05 - 1e-9)   # older than 2 s and a step
+        assert on_disk >= 2 * due, f"at {now[0]:.2f} s: {due} steps older than 2.05 s, {on_disk} messages on disk"
+    log.close({})
+
+
 def test_flush_every_n_steps_without_clock(tmp_path: Path) -> None:
     buf = io.BytesIO()
     log = _log(buf, flush_every_steps=5)
