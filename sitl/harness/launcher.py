@@ -16,7 +16,7 @@ run's MCAP log while the autopilot exits and prints the mission report
 3-5   the simulator stopped early: 3 autopilot lost, 4 non-finite state, 5 seafloor
 6     the mission was not the one given: a ground station replaced, cleared or restarted it
       mid-run (the report says when); never PASSED, whatever the checks say
-130   interrupted (Ctrl-C): both processes stopped, the log closed and readable
+130   interrupted (Ctrl-C, or SIGTERM to the launcher): both processes stopped, the log closed and readable
 128+N the simulator was killed by signal N (137: SIGKILL): the time simulated is the log's last state
 ====  ==========================================================================
 
@@ -35,6 +35,7 @@ either process at run time except their arguments and the log.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import math
 import os
@@ -408,7 +409,7 @@ class _Processes:
     """How the two processes ended."""
 
     sim_rc: int
-    interrupted: bool
+    interrupted: str                 # what stopped the run ("Ctrl-C", "SIGTERM"), or ""
     sim_time_s: float                # from the simulator's progress lines
     wall_time_s: float
     ap_lines: list[str]              # complete after finish()
@@ -439,7 +440,8 @@ def _fly(o: MissionOptions) -> RunOutcome:
 
 def _outcome(o: MissionOptions, plan: _Plan, procs: _Processes) -> RunOutcome:
     if procs.interrupted:
-        return RunOutcome(o, EXIT_INTERRUPTED, "interrupted", "stopped by Ctrl-C", plan.log_path, procs.sim_time_s,
+        return RunOutcome(o, EXIT_INTERRUPTED, "interrupted", f"stopped by {procs.interrupted}", plan.log_path,
+                          procs.sim_time_s,
                           procs.wall_time_s, None)
     if procs.sim_rc < 0:
         return _killed(o, plan, procs)
@@ -557,7 +559,7 @@ def _run_processes(o: MissionOptions, plan: _Plan, sim: subprocess.Popen, ap: su
                *(threading.Thread(target=_report_exit, args=(p, ended), daemon=True) for p in (sim, ap))]
     for r in readers:
         r.start()
-    interrupted = ap_started = False
+    interrupted, ap_started = "", False
     try:
         listening.wait()
         _give_arguments(ap, _autopilot_command(o, plan))
@@ -576,8 +578,8 @@ def _run_processes(o: MissionOptions, plan: _Plan, sim: subprocess.Popen, ap: su
                 detail = next((l for l in reversed(ap_lines) if l.strip()), "the autopilot refused its arguments")
                 raise UsageError(detail.strip().removeprefix("autopilot: error: "))
         sim_rc = sim.wait()
-    except KeyboardInterrupt:
-        interrupted = True
+    except KeyboardInterrupt as stop:
+        interrupted = "SIGTERM" if isinstance(stop, Terminated) else "Ctrl-C"
         if not ap_started:
             ap.kill()       # still waiting for its arguments: nothing to stop cleanly
         for proc in (sim, ap):
@@ -748,10 +750,33 @@ def options_from_args(a: argparse.Namespace) -> dict[str, Any]:
                 progress=not a.no_progress, verbose=a.verbose, foxglove=a.foxglove)
 
 
+class Terminated(KeyboardInterrupt):
+    """SIGTERM to the launcher (``timeout``, ``docker stop``, a CI job cancelled): handled as
+    Ctrl-C is, both processes stopped and the log closed, and the report says so."""
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """While inside, SIGTERM raises `Terminated` in the main thread (elsewhere: unchanged)."""
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+
+    def on_term(_signum: int, _frame: Any) -> None:
+        raise Terminated()
+
+    previous = signal.signal(signal.SIGTERM, on_term)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def run(a: argparse.Namespace) -> int:
     """``auv-sitl run``: fly, print the summary, write ``--summary-json``; the exit code."""
     preflight.check_output(a.summary_json, "--summary-json")     # before the mission flies, not after
-    o = run_mission(a.mission, **options_from_args(a))
+    with sigterm_as_interrupt():
+        o = run_mission(a.mission, **options_from_args(a))
     print(o.summary())
     if a.summary_json:
         with user_path(a.summary_json, "write the summary"):

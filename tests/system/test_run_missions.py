@@ -71,6 +71,30 @@ def test_ctrl_c_stops_both_processes_and_leaves_a_readable_log(tmp_path):
     assert _with_env("RUN_MISSIONS_TEST", marker) == []
 
 
+def test_sigterm_to_the_launcher_stops_both_processes_reports_and_leaves_a_readable_log(tmp_path):
+    """``docker stop``, ``timeout`` or a cancelled CI job: SIGTERM to the launcher alone is handled as
+    Ctrl-C (before: the launcher died without a report, its children noticed only later)."""
+    log = tmp_path / "terminated.mcap"
+    marker = f"{os.getpid()}-{tmp_path.name}"
+    p = subprocess.Popen([sys.executable, "-m", "sitl.cli", "run", str(MISSIONS / "short_dive.csv"), "--log", str(log),
+                          "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                         start_new_session=True, env={**os.environ, "RUN_MISSIONS_TEST": marker})
+    deadline = clock.Deadline(60.0)
+    while not (log.exists() and log.stat().st_size > 50_000):   # wait until it is flying
+        assert not deadline.expired(), "the run never started logging"
+        assert p.poll() is None, p.communicate()
+        clock.sleep(0.05)
+    p.send_signal(signal.SIGTERM)                                # the launcher only
+    out, err = p.communicate(timeout=30)
+    assert p.returncode == 130, (out, err)
+    assert "Traceback" not in err
+    assert "interrupted: stopped by SIGTERM" in out and "verdict: INTERRUPTED" in out, out
+    s = summarize(log)
+    assert s.finished
+    assert next(t for t in s.topics if t.topic == "/sim/state").count > 10
+    assert _with_env("RUN_MISSIONS_TEST", marker) == []
+
+
 def test_ctrl_c_during_start_up_stops_both_processes_and_names_no_unwritten_log(tmp_path):
     log = tmp_path / "early.mcap"
     marker = f"{os.getpid()}-{tmp_path.name}"
