@@ -48,8 +48,10 @@ def test_bad_mission_file_is_a_one_line_error_and_nothing_runs(tmp_path):
     assert not log.exists()
 
 
-def test_ctrl_c_stops_both_processes_and_leaves_a_readable_log(tmp_path):
-    log = tmp_path / "interrupted.mcap"
+def _flying_run(tmp_path: Path, name: str) -> tuple[subprocess.Popen, Path, str]:
+    """`auv-sitl run` of short_dive.csv in a session of its own, once it is flying (its log past
+    50 kB): (the launcher, the log, the marker both children inherit in their environment)."""
+    log = tmp_path / f"{name}.mcap"
     marker = f"{os.getpid()}-{tmp_path.name}"      # inherited by both children (their arguments come on stdin)
     p = subprocess.Popen([sys.executable, "-m", "sitl.cli", "run", str(MISSIONS / "short_dive.csv"), "--log", str(log),
                           "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
@@ -60,39 +62,35 @@ def test_ctrl_c_stops_both_processes_and_leaves_a_readable_log(tmp_path):
         assert not deadline.expired(), "the run never started logging"
         assert p.poll() is None, p.communicate()
         clock.sleep(0.05)
-    os.killpg(p.pid, signal.SIGINT)                              # what a terminal's Ctrl-C does
+    return p, log, marker
+
+
+def _stopped_cleanly(p: subprocess.Popen, log: Path, marker: str) -> str:
+    """The launcher's stdout, once it has exited 130 without a traceback, its log finished with
+    more than ten states and no child of the run left."""
     out, err = p.communicate(timeout=30)
     assert p.returncode == 130, (out, err)
     assert "Traceback" not in err
     s = summarize(log)
     assert s.finished                                            # closed properly, not just recoverable
     assert next(t for t in s.topics if t.topic == "/sim/state").count > 10
-    # no stray processes: both children have exited
-    assert _with_env("RUN_MISSIONS_TEST", marker) == []
+    assert _with_env("RUN_MISSIONS_TEST", marker) == []          # no stray processes: both children have exited
+    return out
+
+
+def test_ctrl_c_stops_both_processes_and_leaves_a_readable_log(tmp_path):
+    p, log, marker = _flying_run(tmp_path, "interrupted")
+    os.killpg(p.pid, signal.SIGINT)                              # what a terminal's Ctrl-C does
+    assert "interrupted: stopped by Ctrl-C" in _stopped_cleanly(p, log, marker)
 
 
 def test_sigterm_to_the_launcher_stops_both_processes_reports_and_leaves_a_readable_log(tmp_path):
     """``docker stop``, ``timeout`` or a cancelled CI job: SIGTERM to the launcher alone is handled as
     Ctrl-C (before: the launcher died without a report, its children noticed only later)."""
-    log = tmp_path / "terminated.mcap"
-    marker = f"{os.getpid()}-{tmp_path.name}"
-    p = subprocess.Popen([sys.executable, "-m", "sitl.cli", "run", str(MISSIONS / "short_dive.csv"), "--log", str(log),
-                          "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
-                         start_new_session=True, env={**os.environ, "RUN_MISSIONS_TEST": marker})
-    deadline = clock.Deadline(60.0)
-    while not (log.exists() and log.stat().st_size > 50_000):   # wait until it is flying
-        assert not deadline.expired(), "the run never started logging"
-        assert p.poll() is None, p.communicate()
-        clock.sleep(0.05)
+    p, log, marker = _flying_run(tmp_path, "terminated")
     p.send_signal(signal.SIGTERM)                                # the launcher only
-    out, err = p.communicate(timeout=30)
-    assert p.returncode == 130, (out, err)
-    assert "Traceback" not in err
+    out = _stopped_cleanly(p, log, marker)
     assert "interrupted: stopped by SIGTERM" in out and "verdict: INTERRUPTED" in out, out
-    s = summarize(log)
-    assert s.finished
-    assert next(t for t in s.topics if t.topic == "/sim/state").count > 10
-    assert _with_env("RUN_MISSIONS_TEST", marker) == []
 
 
 def test_ctrl_c_during_start_up_stops_both_processes_and_names_no_unwritten_log(tmp_path):
