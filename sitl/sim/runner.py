@@ -315,10 +315,14 @@ class SitlRunner:
         return datagram
 
     def _receive(self, timeout_s: float) -> codec.Reply | None:
-        """One datagram → a decoded reply (peer learned), or None (nothing / malformed). Until a
-        datagram is there, the log's handed-over steps are written, a record at a time."""
+        """One datagram → a decoded reply (peer learned), or None (nothing / malformed) after
+        `timeout_s`. Until a datagram is there or the time is up, the log's handed-over steps are
+        written, a record at a time; the receive waits for what is left (in whole ms, so that the
+        socket's timeout rarely changes)."""
         if self._recording:
-            self.log.write_until(self.transport.has_datagram)
+            until_s = self.now_fn() + timeout_s
+            self.log.write_until(lambda: self.transport.has_datagram() or self.now_fn() >= until_s)
+            timeout_s = math.ceil((until_s - self.now_fn()) * 1e3) * 1e-3
         dg = self.transport.recv(min(timeout_s, self.cfg.poll_interval_s))
         if dg is None:
             return None

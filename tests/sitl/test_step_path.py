@@ -137,6 +137,38 @@ def test_the_log_is_written_while_the_simulator_waits_for_its_answer(etv, tmp_pa
     assert len(calls) >= 200 and calls[-1] > calls[len(calls) // 2] > 0   # written as the run went
 
 
+def test_the_log_is_written_in_a_wait_no_longer_than_the_wait(etv, tmp_path) -> None:  # type: ignore[no-untyped-def]
+    """A wait with no datagram writes records until its time is up, then receives for what is
+    left: a real-time step is not made late by its log."""
+    from sitl.log.tools.bench import _step_inputs
+    from sitl.log.writer import RunLog
+
+    now = [0.0]
+
+    def clock() -> float:                  # 1 ms a reading
+        now[0] += 0.001
+        return now[0]
+
+    log = RunLog(tmp_path / "d.mcap", metadata={"sitl.run": {"t": "1"}}, now_fn=clock)
+    for k, (t, tx, _rx, x, small, euler, vel, *_rest) in enumerate(_step_inputs(300, 5)):
+        log.log_mavlink(t, "tx", "hil", tx)
+        log.log_state(k, t, x, small, euler, 1.0, 47.6, -122.3, vel)   # blocks handed over, records waiting
+    transport = LoopTransport()
+    transport._pending.clear()             # nothing to receive
+    timeouts: list[float] = []
+    transport.recv = lambda timeout_s: timeouts.append(timeout_s)  # type: ignore[method-assign,assignment,return-value]
+    runner = SitlRunner(etv, Environment(), SensorParams(), RunConfig(dt_s=0.1, duration_s=1.0),
+                        transport, log, now_fn=clock)  # type: ignore[arg-type]
+    before = sum(log.message_counts.values())
+    runner._receive(0.010)
+    written = sum(log.message_counts.values()) - before
+    assert 0 < written < 20                # about one record a reading of the clock, for 10 ms
+    assert timeouts and timeouts[0] <= 0.0  # the wait was used up writing: the receive only polls
+    log.sync()
+    assert sum(log.message_counts.values()) > before + 100
+    log.close({})
+
+
 def test_without_a_log_no_step_record_is_built(etv, monkeypatch: pytest.MonkeyPatch) -> None:
     def refuse(*_args: object) -> None:
         raise AssertionError("a step record was built for a run without a log")
