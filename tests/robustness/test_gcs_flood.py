@@ -6,6 +6,7 @@ and in lockstep the flight and the verdict are exactly the clean run's."""
 from __future__ import annotations
 
 import threading
+from collections.abc import Callable
 
 import pytest
 from pymavlink.dialects.v20 import common as mavlink2
@@ -20,6 +21,8 @@ PARAMS = ("DEPTH_KP", "DEPTH_KI", "DEPTH_KD", "HDG_KP", "HDG_KI", "HDG_KD", "CRU
           "MAX_RPM", "FIN_MAX_DEG", "WP_RADIUS_M", "CTRL_RATE_HZ")
 FLOOD_DATAGRAMS = 100_000
 FLOOD_BURST = 200             # datagrams every 10 ms: 20 000 a second, 100 times a ground station's rate
+LOCKSTEP_DURATION_S = 1200.0  # the lockstep runs' length: 12,000 steps, so the run outlives several rounds
+                              # of requests however fast the loop is (240 s ended within the first round)
 
 
 def flood(port: int, stop: threading.Event) -> int:
@@ -39,9 +42,10 @@ def flood(port: int, stop: threading.Event) -> int:
     return sent
 
 
-def ask_parameters(port: int, names: tuple[str, ...], deadline_s: float) -> dict[str, float]:
+def ask_parameters(port: int, names: tuple[str, ...], deadline_s: float,
+                   running: Callable[[], bool] = lambda: True) -> dict[str, float]:
     """A legitimate GCS (system 255): PARAM_REQUEST_READ for each name, resent after 1 s without an
-    answer, until each is answered or the deadline."""
+    answer, until each is answered, the deadline, or `running()` is false (the run has ended)."""
     import socket
 
     m = mavlink2.MAVLink(None, srcSystem=255, srcComponent=190)
@@ -51,7 +55,7 @@ def ask_parameters(port: int, names: tuple[str, ...], deadline_s: float) -> dict
     deadline = clock.Deadline(deadline_s)
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
         for name in names:
-            while name not in answered and not deadline.expired():
+            while name not in answered and not deadline.expired() and running():
                 s.sendto(m.param_request_read_encode(1, 1, name.encode(), -1).pack(m), ("127.0.0.1", port))
                 retry = clock.Deadline(1.0)
                 while name not in answered and not retry.expired():
@@ -71,7 +75,7 @@ def clean_lockstep(tmp_path_factory):
     from sitl.harness.launcher import run_mission
 
     log = tmp_path_factory.mktemp("clean") / "clean.mcap"
-    out = run_mission(SHORT_DIVE, log=log, gcs=("none",))
+    out = run_mission(SHORT_DIVE, log=log, gcs=("none",), duration_s=LOCKSTEP_DURATION_S)
     assert out.passed, out.summary()
     return log
 
@@ -83,8 +87,9 @@ def test_a_gcs_flood_changes_nothing_and_a_real_gcs_is_answered(tmp_path, capfd,
     gcs_port = free_udp_port()
     outcome = []
     log = tmp_path / "flood.mcap"
+    duration = {"duration_s": LOCKSTEP_DURATION_S} if speed is None else {}
     run = threading.Thread(target=lambda: outcome.append(run_mission(
-        SHORT_DIVE, speed=speed, log=log, gcs=(f"udpin:127.0.0.1:{gcs_port}",), verbose=True)))
+        SHORT_DIVE, speed=speed, log=log, gcs=(f"udpin:127.0.0.1:{gcs_port}",), verbose=True, **duration)))
     run.start()
     stop = threading.Event()
     sent = []
@@ -97,7 +102,7 @@ def test_a_gcs_flood_changes_nothing_and_a_real_gcs_is_answered(tmp_path, capfd,
         flooder.start()
         rounds = []
         while flooder.is_alive() and run.is_alive():
-            answered = ask_parameters(gcs_port, PARAMS, 60.0)
+            answered = ask_parameters(gcs_port, PARAMS, 60.0, run.is_alive)
             if run.is_alive():                       # a round the run outlived (then the autopilot stops)
                 rounds.append(answered)
         stop.set()
