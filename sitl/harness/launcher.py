@@ -420,13 +420,17 @@ class _Processes:
 def _fly(o: MissionOptions) -> RunOutcome:
     # both start at once: their imports (and numba's start-up) run while the launcher checks
     env = dict(os.environ, PYTHONUNBUFFERED="1", **{HIL_KEY_ENV: new_passphrase()})
-    sim = _start_process("sitl", env)
-    ap = _start_process("autopilot", env, merge_stderr=True)
+    # a Ctrl-C between the two starts kills the first too; a child whose Popen it interrupts ends
+    # at its stdin's end, when the launcher exits
+    started: list[subprocess.Popen] = []
     try:
+        started.append(_start_process("sitl", env))
+        started.append(_start_process("autopilot", env, merge_stderr=True))
         plan = _prepare(o)
     except BaseException:
-        _kill(sim, ap)
+        _kill(*started)
         raise
+    sim, ap = started
     procs = _run_processes(o, plan, sim, ap)
     try:
         outcome = _outcome(o, plan, procs)    # while the autopilot exits

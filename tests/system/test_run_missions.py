@@ -49,12 +49,13 @@ def test_bad_mission_file_is_a_one_line_error_and_nothing_runs(tmp_path):
 
 
 def _flying_run(tmp_path: Path, name: str) -> tuple[subprocess.Popen, Path, str]:
-    """`auv-sitl run` of short_dive.csv in a session of its own, once it is flying (its log past
-    50 kB): (the launcher, the log, the marker both children inherit in their environment)."""
+    """`auv-sitl run` of short_dive.csv, stretched to 1,200 s so that it is still flying when the
+    test acts on it however fast the loop is, in a session of its own, once it is flying (its log
+    past 50 kB): (the launcher, the log, the marker both children inherit in their environment)."""
     log = tmp_path / f"{name}.mcap"
     marker = f"{os.getpid()}-{tmp_path.name}"      # inherited by both children (their arguments come on stdin)
     p = subprocess.Popen([sys.executable, "-m", "sitl.cli", "run", str(MISSIONS / "short_dive.csv"), "--log", str(log),
-                          "--no-progress"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                          "--no-progress", "--duration", "1200"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                          start_new_session=True, env={**os.environ, "RUN_MISSIONS_TEST": marker})
     assert len(_with_env("RUN_MISSIONS_TEST", marker)) >= 1     # the probe sees the run's processes
     deadline = clock.Deadline(60.0)
@@ -115,7 +116,12 @@ def test_ctrl_c_during_start_up_stops_both_processes_and_names_no_unwritten_log(
         assert f"log:     none ({log} was not written" in out
     else:                                                        # stopped before the flight: one line
         assert err.strip().splitlines() == ["auv-sitl: interrupted"], err
-    assert _with_env("RUN_MISSIONS_TEST", marker) == []
+    # no stray processes: a child that Ctrl-C caught inside its own start (before the launcher
+    # held it) ends at its stdin's end, just after the launcher
+    deadline = clock.Deadline(10.0)
+    while _with_env("RUN_MISSIONS_TEST", marker):
+        assert not deadline.expired(), f"still running: {_with_env('RUN_MISSIONS_TEST', marker)}"
+        clock.sleep(0.01)
 
 
 def _with_env(name: str, value: str) -> list[int]:
