@@ -298,11 +298,14 @@ class _Backlog:
         if len(self._blocks) > MAX_WAITING_BLOCKS:
             self.drain()
 
-    def write_until(self, busy: Callable[[], bool]) -> None:
-        """Write records until `busy()` is true (asked before each) or nothing is left."""
+    def write_until(self, busy: Callable[[], bool]) -> bool:
+        """Write records until `busy()` is true (asked before each) or nothing is left; True when
+        it wrote any."""
+        wrote = False
         while self._current is not None or self._blocks:
             if busy():
-                return
+                return wrote
+            wrote = True
             if self._current is None:
                 self._current = self._records(*self._blocks.popleft())
             try:
@@ -312,6 +315,7 @@ class _Backlog:
             except BaseException:
                 self._current = None    # the block's remaining records are lost with the error
                 raise
+        return wrote
 
     def drain(self) -> None:
         """Write every block handed over."""
@@ -534,14 +538,14 @@ class RunLog:
         if self._backlog is not None:
             self._backlog.drain()
 
-    def write_until(self, busy: Callable[[], bool]) -> None:
+    def write_until(self, busy: Callable[[], bool]) -> bool:
         """Write the steps handed over so far, a record at a time, until `busy()` is true (asked
-        before each record) or all are written. The simulator calls it while it waits for the
-        autopilot's answer, with "a datagram has arrived" as `busy`: the log is written in the
-        lockstep's wait on the simulator's own thread (docs/logging.md "Writing in blocks"). Without a
-        clock (blocks written when made) there is nothing to write."""
-        if self._backlog is not None and not self._closed:
-            self._backlog.write_until(busy)
+        before each record) or all are written; True when it wrote any. The simulator calls it
+        while it waits for the autopilot's answer, with "a datagram has arrived or the wait is
+        over" as `busy`: the log is written in the lockstep's wait on the simulator's own thread
+        (docs/logging.md "Writing in blocks"). Without a clock (blocks written when made) there
+        is nothing to write."""
+        return self._backlog is not None and not self._closed and self._backlog.write_until(busy)
 
     def _block_records(self, calls: list[QueuedCall], close_chunk: bool) -> Iterator[None]:
         """A block's work, a record per step of the iterator: the calls, then the chunk closed

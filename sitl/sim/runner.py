@@ -156,7 +156,7 @@ class RunLogLike(Protocol):
     def log_mavlink(self, t_s: float, direction: str, link: str, datagram: bytes) -> None: ...
     def log_autopilot_status(self, step: int, t_s: float, fields: Mapping[str, float]) -> None: ...
     def log_event(self, t_s: float, level: str, text: str) -> None: ...
-    def write_until(self, busy: Callable[[], bool]) -> None: ...
+    def write_until(self, busy: Callable[[], bool]) -> bool: ...
     def close(self, result: Mapping[str, str]) -> None: ...
 
 
@@ -165,6 +165,9 @@ class NullLog:
 
     def __getattr__(self, name: str) -> Callable[..., None]:
         return lambda *a, **k: None
+
+    def write_until(self, busy: Callable[[], bool]) -> bool:
+        return False
 
 
 def run_metadata(params: Any, env: Any, sensor_params: SensorParams, config: RunConfig, x0: np.ndarray,
@@ -317,12 +320,11 @@ class SitlRunner:
     def _receive(self, timeout_s: float) -> codec.Reply | None:
         """One datagram → a decoded reply (peer learned), or None (nothing / malformed) after
         `timeout_s`. Until a datagram is there or the time is up, the log's handed-over steps are
-        written, a record at a time; the receive waits for what is left (in whole ms, so that the
-        socket's timeout rarely changes)."""
+        written, a record at a time; the receive then waits for what is left of the time."""
         if self._recording:
             until_s = self.now_fn() + timeout_s
-            self.log.write_until(lambda: self.transport.has_datagram() or self.now_fn() >= until_s)
-            timeout_s = math.ceil((until_s - self.now_fn()) * 1e3) * 1e-3
+            if self.log.write_until(lambda: self.transport.has_datagram() or self.now_fn() >= until_s):
+                timeout_s = until_s - self.now_fn()
         dg = self.transport.recv(min(timeout_s, self.cfg.poll_interval_s))
         if dg is None:
             return None

@@ -122,12 +122,13 @@ def test_write_until_writes_nothing_when_busy_and_stops_when_busy() -> None:
     steps(log)                          # with the clock's 0.05 s a call: blocks handed over, some written
     written = sum(log.message_counts.values())
     assert written < sum(direct.message_counts.values())       # steps are waiting in the backlog
-    log.write_until(lambda: True)
+    assert log.write_until(lambda: True) is False
     assert sum(log.message_counts.values()) == written          # busy from the start: nothing written
-    log.write_until(_Busy(5))
+    assert log.write_until(_Busy(5)) is True
     after_five = sum(log.message_counts.values())
     assert written < after_five <= written + 5 * 2              # five records (a /sim/state brings its /tf)
     log.write_until(lambda: False)
+    assert log.write_until(lambda: False) is False              # nothing left to write
     log.sync()
     assert log.message_counts == direct.message_counts and log.message_counts["/sim/state"] == 30
     log.close({})

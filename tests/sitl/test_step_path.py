@@ -113,7 +113,7 @@ def test_the_log_is_written_while_the_simulator_waits_for_its_answer(etv, tmp_pa
     class Log(RunLog):
         def write_until(self, busy):  # type: ignore[no-untyped-def]
             calls.append(sum(self.message_counts.values()))
-            super().write_until(busy)
+            return super().write_until(busy)
 
     now = [0.0]
 
