@@ -6,8 +6,8 @@
 The simulator against the minimal responder process over loopback UDP
 (`sitl.harness.bench_lockstep.lockstep_rate`), with the full MCAP log and without it, rounds
 interleaved: wall µs per step, CPU µs per step of the simulator's process (all threads: the log's
-writer thread in trees before fdb6943, which write the log in the lockstep's wait) and of the thread that runs the loop (`time.thread_time` around
-`SitlRunner.run`). The log's cost is "log" less "no log" of the same round.
+writer thread in trees before fdb6943; later trees write the log in the lockstep's wait) and of
+the thread that runs the loop (`time.thread_time` around `SitlRunner.run`). The log's cost is "log" less "no log" of the same round.
 """
 
 from __future__ import annotations

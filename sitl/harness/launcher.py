@@ -445,8 +445,7 @@ def _fly(o: MissionOptions) -> RunOutcome:
 def _outcome(o: MissionOptions, plan: _Plan, procs: _Processes) -> RunOutcome:
     if procs.interrupted:
         return RunOutcome(o, EXIT_INTERRUPTED, "interrupted", f"stopped by {procs.interrupted}", plan.log_path,
-                          procs.sim_time_s,
-                          procs.wall_time_s, None)
+                          procs.sim_time_s, procs.wall_time_s, None)
     if procs.sim_rc < 0:
         return _killed(o, plan, procs)
     if procs.sim_rc == EXIT_USAGE or not plan.log_path.exists():

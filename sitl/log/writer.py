@@ -405,6 +405,9 @@ class RunLog:
         self._queued_steps = 0
         self._block_start_wall = self._last_flush_wall
         self._block_interval_s = min(BLOCK_INTERVAL_S, self._flush_interval_s / 4)
+        # a record waits at most a block interval in the queue and MAX_WAITING_BLOCKS more in the
+        # backlog, then at most this in the open chunk: flush_interval_s in all
+        self._chunk_interval_s = self._flush_interval_s - (1 + MAX_WAITING_BLOCKS) * self._block_interval_s
         self._backlog: _Backlog | None = None
         self._last_second = -1
         self._vehicle = vehicle
@@ -491,12 +494,11 @@ class RunLog:
             self._flush_chunk()
 
     def _clock_due(self) -> bool:
-        """True (and the interval restarted) when `flush_interval_s` less 1 + `MAX_WAITING_BLOCKS`
-        block intervals has passed since the last flush: a record waits at most a block interval
-        in the queue and two more in the backlog, then at most the rest in the open chunk."""
+        """True (and the interval restarted) when the chunk interval (`flush_interval_s` less the
+        queue's and the backlog's block intervals) has passed since the last flush."""
         assert self._now_fn is not None
         now = self._now_fn()
-        if now - self._last_flush_wall < self._flush_interval_s - (1 + MAX_WAITING_BLOCKS) * self._block_interval_s:
+        if now - self._last_flush_wall < self._chunk_interval_s:
             return False
         self._last_flush_wall = now
         return True
@@ -513,8 +515,9 @@ class RunLog:
         `flush_every_steps` steps."""
         if self._queued_steps == 0:
             return False
-        if self._now_fn is None or self._backlog is None:
+        if self._backlog is None:
             return self._queued_steps >= self._flush_every_steps
+        assert self._now_fn is not None   # a backlog is made with a clock
         return (self._queued_steps >= BLOCK_MAX_STEPS
                 or self._now_fn() - self._block_start_wall >= self._block_interval_s)
 

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import math
 import os
+from typing import Any
 
 import numpy as np
 
@@ -40,10 +41,16 @@ os.environ.setdefault("NUMBA_OPT", "1")
 from numba import njit, prange  # noqa: E402  (after the optimisation level)
 from numba.extending import register_jitable
 
-# Every kernel is cached on disk, and divides as numpy does (error_model="numpy": a float division
-# by zero gives ±inf or NaN instead of raising ZeroDivisionError), so that a degenerate input (a
-# zero quaternion) gives non-finite derivatives, which every caller checks, not a crash; without
-# the zero test before each division the compiled step is also ≈ 15 % faster (the same bits).
+
+def kernel(**options: Any) -> Any:
+    """numba's ``njit`` with what every kernel here takes, plus `options` (``inline``,
+    ``parallel``): cached on disk, and divides as numpy does (``error_model="numpy"``: a float
+    division by zero gives ±inf or NaN instead of raising ZeroDivisionError), so that a degenerate
+    input (a zero quaternion) gives non-finite derivatives, which every caller checks, not a crash;
+    without the zero test before each division the compiled step is also ≈ 15 % faster (the same
+    bits)."""
+    return njit(cache=True, error_model="numpy", **options)
+
 
 Vector = np.ndarray | tuple[float, ...]  # a 1-D array or a tuple of floats (3-vectors kept on the stack)
 
@@ -56,7 +63,7 @@ FIN_SURFACE_BAND_M = 0.05
 # These and the kinematics are inlined into their callers (numba IR inlining, ``inline="always"``):
 # the same arithmetic, without a call and its reference counting per small array (≈ 20 % of a step).
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(inline="always")
 def cross(a: Vector, b: Vector) -> tuple[float, float, float]:
     """a × b for 3-vectors (arrays or 3-tuples), as a 3-tuple (compiled; the kernels' cross product)."""
     return (a[1] * b[2] - a[2] * b[1],
@@ -64,7 +71,7 @@ def cross(a: Vector, b: Vector) -> tuple[float, float, float]:
             a[0] * b[1] - a[1] * b[0])
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(inline="always")
 def add_wrench(tau: np.ndarray, r: Vector, F: Vector) -> None:
     """τ += [F; r × F]: the wrench about the origin of a force F acting at r (in place)."""
     tau[0] += F[0]
@@ -75,7 +82,7 @@ def add_wrench(tau: np.ndarray, r: Vector, F: Vector) -> None:
     tau[5] += r[0] * F[1] - r[1] * F[0]
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(inline="always")
 def dot(a: Vector, b: Vector) -> float:
     """a·b summed left to right (compiled; no BLAS)."""
     s = 0.0
@@ -84,7 +91,7 @@ def dot(a: Vector, b: Vector) -> float:
     return s
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(inline="always")
 def row_dot(A: np.ndarray, i: int, x: Vector) -> float:
     """(A·x)ᵢ = Σⱼ A[i, j]·x[j] over the len(x) first columns, summed left to right (compiled)."""
     s = 0.0
@@ -93,7 +100,7 @@ def row_dot(A: np.ndarray, i: int, x: Vector) -> float:
     return s
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(inline="always")
 def matvec_into(out: np.ndarray, A: np.ndarray, x: Vector) -> None:
     """out = A·x, each row summed left to right (compiled; no BLAS, so the same bits on every machine)."""
     for i in range(A.shape[0]):
@@ -108,7 +115,7 @@ def skew_into(S: np.ndarray, a: np.ndarray) -> None:
     S[2, 0], S[2, 1], S[2, 2] = -a[1], a[0], 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def skew(a: np.ndarray) -> np.ndarray:
     """S(a) such that S(a) @ b == cross(a, b) (compiled; a: 3-vector array)."""
     S = np.empty((3, 3))
@@ -116,7 +123,7 @@ def skew(a: np.ndarray) -> np.ndarray:
     return S
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(inline="always")
 def bisect(grid: np.ndarray, x: float, right: bool) -> int:
     """The insertion index of x in the ascending ``grid``: Python's ``bisect.bisect_right`` if
     ``right``, else ``bisect.bisect_left`` (the same comparisons, so NaN goes where they put it)."""
@@ -132,7 +139,7 @@ def bisect(grid: np.ndarray, x: float, right: bool) -> int:
 
 # --- Kinematics (docs/architecture.md: q_nb scalar first, R_nb body → NED) --------------------
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(inline="always")
 def R_nb_into(R: np.ndarray, q_nb: np.ndarray) -> None:
     """R = R_nb from q_nb (w, x, y, z), normalised on the fly (compiled)."""
     w, x, y, z = q_nb[0], q_nb[1], q_nb[2], q_nb[3]
@@ -142,7 +149,7 @@ def R_nb_into(R: np.ndarray, q_nb: np.ndarray) -> None:
     R[2, 0], R[2, 1], R[2, 2] = s * (x * z - w * y), s * (y * z + w * x), 1 - s * (x * x + y * y)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def R_nb_of(q_nb: np.ndarray) -> np.ndarray:
     """R_nb from q_nb (w, x, y, z), normalised on the fly (compiled; `frames.rotation_from_quat` wraps it)."""
     R = np.empty((3, 3))
@@ -150,7 +157,7 @@ def R_nb_of(q_nb: np.ndarray) -> np.ndarray:
     return R
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def R_nb_rows(q_nb: np.ndarray) -> np.ndarray:
     """R_nb of each quaternion row of q_nb (n, 4), as (n, 3, 3) (compiled; `R_nb_into` per row)."""
     R = np.empty((q_nb.shape[0], 3, 3))
@@ -159,7 +166,7 @@ def R_nb_rows(q_nb: np.ndarray) -> np.ndarray:
     return R
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(inline="always")
 def q_dot_into(q_dot: np.ndarray, q_nb: np.ndarray, omega_body: np.ndarray) -> None:
     """q̇ = ½ q ⊗ (0, ω) into q_dot (4,) (compiled)."""
     w, x, y, z = q_nb[0], q_nb[1], q_nb[2], q_nb[3]
@@ -170,7 +177,7 @@ def q_dot_into(q_dot: np.ndarray, q_nb: np.ndarray, omega_body: np.ndarray) -> N
     q_dot[3] = 0.5 * (w * r + x * q - y * p)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def q_dot_of(q_nb: np.ndarray, omega_body: np.ndarray) -> np.ndarray:
     """q̇ = ½ q ⊗ (0, ω) (compiled; `frames.quat_derivative` wraps it)."""
     q_dot = np.empty(4)
@@ -180,7 +187,7 @@ def q_dot_of(q_nb: np.ndarray, omega_body: np.ndarray) -> np.ndarray:
 
 # --- The water: a current profile over depth (docs/physics.md §10) ----------------------------
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(inline="always")
 def current_into(v_c: np.ndarray, dv_c_dz: np.ndarray, depths_m: np.ndarray, ned_m_s: np.ndarray,
                  depth_m: float) -> None:
     """v_c and dv_c/dz (3,) in NED at a depth: piecewise linear between the profile's depths,
@@ -203,7 +210,7 @@ def current_into(v_c: np.ndarray, dv_c_dz: np.ndarray, depths_m: np.ndarray, ned
         dv_c_dz[j] = 0.0
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def current_at(depths_m: np.ndarray, ned_m_s: np.ndarray, depth_m: float) -> tuple[np.ndarray, np.ndarray]:
     """(v_c, dv_c/dz) in NED at a depth (`current_into`, into new arrays)."""
     v_c, dv_c_dz = np.empty(3), np.empty(3)
@@ -213,7 +220,7 @@ def current_at(depths_m: np.ndarray, ned_m_s: np.ndarray, depth_m: float) -> tup
 
 # --- 3.1 hydrostatics -------------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def submerged_fraction(depth_m: float, hull_radius_m: float) -> float:
     """Fraction of the hull's cross-section below the free surface, for a level hull whose axis
     is ``depth_m`` below it (segment area of a circle). 1 when fully submerged, 0 in the air."""
@@ -227,7 +234,7 @@ def submerged_fraction(depth_m: float, hull_radius_m: float) -> float:
     return min(max(area / (math.pi * R * R), 0.0), 1.0)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def tau_hydrostatics(tau: np.ndarray, R_nb: np.ndarray, depth_m: float, W: float, B: float, r_g: np.ndarray,
                      r_b: np.ndarray, hull_radius_m: float) -> None:
     """τ (6,) = F_H = −g(η) (paper §3.1, Eq. 5-6): weight W at r_g and buoyancy B at r_b, both along
@@ -245,7 +252,7 @@ def tau_hydrostatics(tau: np.ndarray, R_nb: np.ndarray, depth_m: float, W: float
 
 # --- 3.2 fins ---------------------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def fin_coefficients(alpha_rad: float, cl_table: np.ndarray, cd_table: np.ndarray) -> tuple[float, float]:
     """Fin (C_L, C_D) at angle of attack α (rad): C_L odd, C_D even, linear on the resampled
     table (`params.resampled_fin_tables`), held beyond it."""
@@ -261,7 +268,7 @@ def fin_coefficients(alpha_rad: float, cl_table: np.ndarray, cd_table: np.ndarra
     return (cl if alpha_rad >= 0 else -cl), cd
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def tau_fins(tau: np.ndarray, nu_r: np.ndarray, delta_rad: np.ndarray, rho_kg_m3: float, R_nb: np.ndarray,
              depth_m: float, r_fin: np.ndarray, n_fin: np.ndarray, area_m2: np.ndarray, cl: np.ndarray,
              cd: np.ndarray, local_inflow: bool, paper_lift: bool) -> None:
@@ -308,7 +315,7 @@ def tau_fins(tau: np.ndarray, nu_r: np.ndarray, delta_rad: np.ndarray, rho_kg_m3
 
 # --- 3.3 propeller ----------------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def table_thrust_n(rpm: float, speed_m_s: float, rpm_grid: np.ndarray, speed_grid_m_s: np.ndarray,
                    thrust_n: np.ndarray) -> float:
     """Thrust (N, +X body) from the 2-D table T(RPM, u_r), bilinear, clamped at the table edges."""
@@ -323,7 +330,7 @@ def table_thrust_n(rpm: float, speed_m_s: float, rpm_grid: np.ndarray, speed_gri
             + fr * ((1 - fs) * T[i + 1, j] + fs * T[i + 1, j + 1]))
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def tau_prop(tau: np.ndarray, rpm: float, u_r_m_s: float, rpm_grid: np.ndarray, speed_grid_m_s: np.ndarray,
              thrust_n: np.ndarray, roll_torque_nm_per_rpm: float) -> None:
     """τ (6,) = τ_prop (paper §3.3): thrust T(RPM, u_r) along +X, roll torque k·RPM."""
@@ -335,7 +342,7 @@ def tau_prop(tau: np.ndarray, rpm: float, u_r_m_s: float, rpm_grid: np.ndarray, 
 
 # --- 3.4 damping ------------------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def tau_damping(tau: np.ndarray, nu_r: np.ndarray, D_q: np.ndarray, D_l: np.ndarray, body_lift_kg_m: float,
                 x_cp_m: float) -> None:
     """τ (6,) = F_D = D_q·(ν_r∘|ν_r|) + D_l·ν_r (paper §3.4) + hull lift at x_cp; see `forces.damping`."""
@@ -354,7 +361,7 @@ def tau_damping(tau: np.ndarray, nu_r: np.ndarray, D_q: np.ndarray, D_l: np.ndar
 
 # --- 3.5 Coriolis and centripetal -------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(inline="always")
 def coriolis_matrix_into(C: np.ndarray, h: np.ndarray, M: np.ndarray, nu: np.ndarray) -> None:
     """C (6, 6) = C(ν) of `coriolis_matrix`, with h (6,) the momenta ½(M + Mᵀ)ν on the way."""
     for i in range(6):
@@ -369,7 +376,7 @@ def coriolis_matrix_into(C: np.ndarray, h: np.ndarray, M: np.ndarray, nu: np.nda
             C[3 + i, 3 + j] = -C[3 + i, 3 + j]  # −S(b)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def coriolis_matrix(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
     """C(ν) from a 6×6 mass matrix (Fossen 2011/2021 Thm 3.2, ``m2c``), skew-symmetric:
     ``C = [[0, −S(M₁₁ν₁+M₁₂ν₂)], [−S(M₁₁ν₁+M₁₂ν₂), −S(M₂₁ν₁+M₂₂ν₂)]]`` with M symmetrised.
@@ -381,7 +388,7 @@ def coriolis_matrix(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
     return C
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def coriolis_times_nu(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
     """C(ν)·ν for the mass matrix M (see :func:`coriolis_matrix`)."""
     out = np.empty(6)
@@ -394,7 +401,7 @@ def coriolis_times_nu(M: np.ndarray, nu: np.ndarray) -> np.ndarray:
 MUNK_ENTRIES = ((4, 0), (4, 2), (5, 0), (5, 1))
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def tau_coriolis(tau: np.ndarray, C: np.ndarray, h: np.ndarray, nu: np.ndarray, nu_r: np.ndarray,
                  vc_dot_body: np.ndarray, M_RB: np.ndarray, M_A: np.ndarray, munk_moments: bool) -> None:
     """τ (6,) = F_C = −C_RB(ν)ν − C_A(ν_r)ν_r + M_A[:, :3]·v̇_c (replaces the paper's Eq. 11); C (6, 6)
@@ -415,13 +422,13 @@ def tau_coriolis(tau: np.ndarray, C: np.ndarray, h: np.ndarray, nu: np.ndarray, 
 
 # --- seafloor ---------------------------------------------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def touching_seafloor(depth_m: float, seafloor_depth_m: float, hull_radius_m: float) -> bool:
     """The hull reaches below the seafloor."""
     return depth_m + hull_radius_m > seafloor_depth_m
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def tau_contact(tau: np.ndarray, R_nb: np.ndarray, depth_m: float, vel_ned: np.ndarray, seafloor_depth_m: float,
                 hull_radius_m: float, stiffness_n_m: float, damping_n_s_m: float, friction_n_s_m: float) -> None:
     """τ (6,): seafloor contact at the CB, a one-sided spring-damper along NED down plus viscous
@@ -438,7 +445,7 @@ def tau_contact(tau: np.ndarray, R_nb: np.ndarray, depth_m: float, vel_ned: np.n
 
 # --- 3.6 equations of motion and the RK4 step (§4.2) ------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def eom_workspace() -> tuple:
     """Scratch for `equations_of_motion_into`, allocated once per caller: R_nb (3, 3), ν_r (6,),
     v̇_c in the body (3,), v_c and dv_c/dz in NED (3,), v_c in the body (3,), C (6, 6) and h (6,)
@@ -447,7 +454,7 @@ def eom_workspace() -> tuple:
             np.empty((6, 6)), np.empty(6))
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(inline="always")
 def equations_of_motion_into(x_dot: np.ndarray, tau: np.ndarray, work: tuple, x: np.ndarray, u: np.ndarray,
                              vehicle: tuple, water: tuple) -> None:
     """x_dot (13,) = ẋ and tau (7, 6) = the wrenches of `FORCE_GROUPS` in order (the last row their
@@ -495,7 +502,7 @@ def equations_of_motion_into(x_dot: np.ndarray, tau: np.ndarray, work: tuple, x:
     matvec_into(x_dot[7:], M_inv, tau[6])  # ν̇ = (M_RB + M_A)⁻¹ Σ τ
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def equations_of_motion(x: np.ndarray, u: np.ndarray, vehicle: tuple, water: tuple) -> tuple[np.ndarray, np.ndarray]:
     """(ẋ (13,), τ (7, 6)): `equations_of_motion_into` into new arrays."""
     x_dot, tau = np.empty(13), np.empty((7, 6))
@@ -503,14 +510,14 @@ def equations_of_motion(x: np.ndarray, u: np.ndarray, vehicle: tuple, water: tup
     return x_dot, tau
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def rk4_workspace() -> tuple:
     """Scratch for `rk4_into`: the `eom_workspace`, the stage state (13,), the stages' ẋ k1…k4
     (4, 13) and τ (4, 7, 6)."""
     return eom_workspace(), np.empty(13), np.empty((4, 13)), np.empty((4, 7, 6))
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def rk4_into(x_next: np.ndarray, k1: np.ndarray, tau1: np.ndarray, work: tuple, x: np.ndarray, u: np.ndarray,
              h: float, vehicle: tuple, water: tuple) -> None:
     """x_next = one RK4 step from x over h with u held, q_nb renormalised after it; k1, tau1 = the
@@ -539,7 +546,7 @@ def rk4_into(x_next: np.ndarray, k1: np.ndarray, tau1: np.ndarray, work: tuple, 
         x_next[i] /= q_norm
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def rk4_kernel(x: np.ndarray, u: np.ndarray, h: float, vehicle: tuple,
                water: tuple) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """(x_next, k1, τ1) of `rk4_into`, in new arrays."""
@@ -548,7 +555,7 @@ def rk4_kernel(x: np.ndarray, u: np.ndarray, h: float, vehicle: tuple,
     return x_next, k1, tau1
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def specific_force(x: np.ndarray, x_dot: np.ndarray, g_m_s2: float) -> np.ndarray:
     """v̇ + ω × v − R_nbᵀ g e₃ (m/s², body FRD): see `dynamics.specific_force_body`."""
     w_x_v = cross(x[10:13], x[7:10])
@@ -559,7 +566,7 @@ def specific_force(x: np.ndarray, x_dot: np.ndarray, g_m_s2: float) -> np.ndarra
     return f
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def sensor_path(x: np.ndarray, u: np.ndarray, vehicle: tuple, water: tuple,
                 g_m_s2: float) -> tuple[np.ndarray, np.ndarray]:
     """(ẋ (13,), specific force (3,) m/s² body FRD) at (x, u): `equations_of_motion` then
@@ -570,7 +577,7 @@ def sensor_path(x: np.ndarray, u: np.ndarray, vehicle: tuple, water: tuple,
 
 # --- HIL integer fields (sitl/sim/hil/codec.py) -----------------------------------------------
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def saturating_round(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.ndarray:
     """Each value rounded half to even (Python's ``round``) and saturated into its integer field
     [lo, hi] (±inf to the bound); NaN → 0. int64 out."""
@@ -590,7 +597,7 @@ def saturating_round(values: np.ndarray, lo: np.ndarray, hi: np.ndarray) -> np.n
 
 # --- actuators (sitl/plant/actuators.py) and the open-loop trajectory (§4.3) -------------------
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(inline="always")
 def actuator_into(out: np.ndarray, applied: np.ndarray, commanded: np.ndarray, h: float, limits: np.ndarray,
                   rate_limits: np.ndarray, time_constants_s: np.ndarray) -> None:
     """out = the applied actuators after h s following ``commanded``, per channel (out may be
@@ -608,7 +615,7 @@ def actuator_into(out: np.ndarray, applied: np.ndarray, commanded: np.ndarray, h
         out[i] = min(max(y + delta, -lim), lim)
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def actuator_kernel(applied: np.ndarray, commanded: np.ndarray, h: float, limits: np.ndarray,
                     rate_limits: np.ndarray, time_constants_s: np.ndarray) -> np.ndarray:
     """`actuator_into`, into a new array."""
@@ -617,7 +624,7 @@ def actuator_kernel(applied: np.ndarray, commanded: np.ndarray, h: float, limits
     return out
 
 
-@njit(cache=True, error_model="numpy", inline="always")
+@kernel(inline="always")
 def all_finite(a: np.ndarray) -> bool:
     """Every element of a is finite (compiled, without np.isfinite's temporary array)."""
     for v in a:
@@ -626,7 +633,7 @@ def all_finite(a: np.ndarray) -> bool:
     return True
 
 
-@njit(cache=True, error_model="numpy")
+@kernel()
 def trajectory_kernel(x0: np.ndarray, u0: np.ndarray, u_cmd: np.ndarray, h: float, vehicle: tuple, water: tuple,
                       limits: np.ndarray, rate_limits: np.ndarray,
                       time_constants_s: np.ndarray) -> tuple[int, np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -659,7 +666,7 @@ def trajectory_kernel(x0: np.ndarray, u0: np.ndarray, u_cmd: np.ndarray, h: floa
 
 # --- the batch open loop (auv-sitl sweep) -------------------------------------------------------
 
-@njit(cache=True, error_model="numpy", parallel=True)
+@kernel(parallel=True)
 def batch_trajectory_kernel(x0s: np.ndarray, u0: np.ndarray, u_cmd: np.ndarray, h: float, masses: tuple,
                             hydrostatics: tuple, fins: tuple, propeller: tuple, damping: tuple, contact: tuple,
                             water: tuple, limits: np.ndarray, rate_limits: np.ndarray, time_constants_s: np.ndarray,
